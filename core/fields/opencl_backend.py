@@ -1,0 +1,176 @@
+"""OpenCL backend: the growth step of ``kernels/grow.cl`` on any OpenCL device.
+
+Runs on a GPU driver where one exists and on pocl (CPU) elsewhere. The state stays on the
+device for the whole growth; the host reads three flags only every ``check_every`` steps.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import time
+from importlib import resources
+
+import numpy as np
+
+from ..errors import BackendError, TesseraError
+from .problem import GrowthProblem
+from .state import FieldState, Pins
+from .stepping import GrowthRun, ProgressFn
+
+log = logging.getLogger("tessera")
+
+
+def _import_cl():
+    try:
+        import pyopencl as cl  # noqa: PLC0415 - optional dependency, imported when used
+    except Exception as exc:  # noqa: BLE001
+        raise BackendError(
+            f"the OpenCL backend needs pyopencl ({exc}); install it with 'pip install pyopencl' "
+            "and a driver such as 'apt-get install pocl-opencl-icd', or use --backend numpy"
+        ) from exc
+    return cl
+
+
+def list_devices() -> list[tuple[str, str]]:
+    """(platform name, device name) of every OpenCL device found; empty if none."""
+    try:
+        cl = _import_cl()
+        return [(p.name, d.name) for p in cl.get_platforms() for d in p.get_devices()]
+    except Exception:  # noqa: BLE001 - no platform at all is not an error here
+        return []
+
+
+def _pick_device(cl):
+    """GPU first, then any other device; ``TESSERA_OPENCL_DEVICE`` (substring) overrides."""
+    try:
+        platforms = cl.get_platforms()
+    except Exception as exc:  # noqa: BLE001
+        raise BackendError(f"no OpenCL platform found ({exc}); install pocl-opencl-icd or use --backend numpy") from exc
+    devices = [d for p in platforms for d in p.get_devices()]
+    if not devices:
+        raise BackendError("OpenCL platforms have no devices; install pocl-opencl-icd or use --backend numpy")
+    wanted = os.environ.get("TESSERA_OPENCL_DEVICE")
+    if wanted:
+        match = [d for d in devices if wanted.lower() in d.name.lower()]
+        if not match:
+            names = ", ".join(d.name for d in devices)
+            raise BackendError(f"TESSERA_OPENCL_DEVICE={wanted!r} matches none of: {names}")
+        return match[0]
+    gpus = [d for d in devices if d.type & cl.device_type.GPU]
+    return (gpus or devices)[0]
+
+
+class OpenCLBackend:
+    """Growth on an OpenCL device (float32 by default; double where asked and supported)."""
+
+    name = "opencl"
+
+    def __init__(self, double: bool = False) -> None:
+        cl = _import_cl()
+        self._cl = cl
+        dev = _pick_device(cl)
+        self.ctx = cl.Context([dev])
+        self.queue = cl.CommandQueue(self.ctx)
+        self.dtype = np.float64 if double else np.float32
+        self.device = f"{dev.name.strip()} ({dev.platform.name.strip()})"
+        src = resources.files("core.fields").joinpath("kernels/grow.cl").read_text()
+        self._src = src
+        self._programs: dict[int, object] = {}
+        self._problem_id: int | None = None
+        self._bufs: dict[str, object] = {}
+        log.info("OpenCL backend on %s", self.device)
+
+    def _program(self, slots: int):
+        if slots not in self._programs:
+            real = "double" if self.dtype == np.float64 else "float"
+            opts = [f"-DK={slots}", f"-DREAL={real}"]
+            try:
+                self._programs[slots] = self._cl.Program(self.ctx, self._src).build(options=opts)
+            except Exception as exc:  # noqa: BLE001
+                raise BackendError(f"OpenCL kernel build failed on {self.device}: {exc}") from exc
+        return self._programs[slots]
+
+    def _upload_problem(self, problem: GrowthProblem) -> None:
+        if self._problem_id == id(problem):
+            return
+        cl, mf = self._cl, self._cl.mem_flags
+        W = problem.weights
+        arrays = {
+            "indptr": W.indptr.astype(np.int32),
+            "indices": W.indices.astype(np.int32),
+            "weights": W.data.astype(self.dtype),
+            "degree": problem.degree.astype(self.dtype),
+            "mass": problem.mass.astype(self.dtype),
+        }
+        self._bufs = {k: cl.Buffer(self.ctx, mf.READ_ONLY | mf.COPY_HOST_PTR, hostbuf=a) for k, a in arrays.items()}
+        self._problem_id = id(problem)
+
+    def to_native(self, state: FieldState) -> FieldState:
+        return state.astype(self.dtype)
+
+    def grow(
+        self,
+        problem: GrowthProblem,
+        state: FieldState,
+        pins: Pins,
+        movable: np.ndarray | None = None,
+        progress: ProgressFn | None = None,
+    ) -> GrowthRun:
+        cl, mf = self._cl, self._cl.mem_flags
+        p = problem.params
+        n, K = state.ids.shape
+        prog = self._program(K)
+        self._upload_problem(problem)
+        st = self.to_native(state)
+        st.pin(pins)
+        pinned = np.full(n, -1, dtype=np.int32)
+        pinned[pins.vertices] = pins.cells
+        mov = np.ones(n, dtype=np.uint8) if movable is None else movable.astype(np.uint8)
+
+        def buf(a):
+            return cl.Buffer(self.ctx, mf.READ_WRITE | mf.COPY_HOST_PTR, hostbuf=np.ascontiguousarray(a))
+
+        ids = [buf(st.ids), buf(st.ids)]
+        vals = [buf(st.vals), buf(st.vals)]
+        base = [buf(st.base), buf(st.base)]
+        pin_buf = buf(pinned)
+        mov_buf = buf(mov)
+        flags = np.zeros(3, dtype=np.int32)
+        flags_buf = buf(flags)
+        kernel = prog.grow_step
+        real = self.dtype
+        b = self._bufs
+        scalars = [real(problem.dt), real(p.mu), real(p.penalty), real(0.5 * p.gradient**2), real(p.contact),
+                   real(p.drop_below), real(p.change_tol), real(p.base_tol)]
+        t0 = time.perf_counter()
+        steps, cur, converged = 0, 0, False
+        while steps < p.max_steps:
+            check = (steps + 1) % p.check_every == 0
+            if check:
+                cl.enqueue_fill_buffer(self.queue, flags_buf, np.int32(0), 0, flags.nbytes)
+            nxt = 1 - cur
+            kernel(self.queue, (n,), None, np.int32(n), b["indptr"], b["indices"], b["weights"], b["degree"],
+                   b["mass"], ids[cur], vals[cur], base[cur], ids[nxt], vals[nxt], base[nxt], pin_buf, mov_buf,
+                   *scalars, flags_buf)
+            cur = nxt
+            steps += 1
+            if check:
+                cl.enqueue_copy(self.queue, flags, flags_buf)
+                if progress is not None:
+                    progress(steps, int(flags[0]), float(flags[2]))
+                if flags[0] == 0 or (flags[1] == 0 and flags[2] == 0):
+                    converged = True
+                    break
+        self.queue.finish()
+        seconds = time.perf_counter() - t0
+        if not converged:
+            raise TesseraError(
+                f"field growth did not converge in {p.max_steps} steps; the mesh may have regions no "
+                "seed can reach (add seeds there) or very uneven triangles (remesh it)"
+            )
+        cl.enqueue_copy(self.queue, st.ids, ids[cur])
+        cl.enqueue_copy(self.queue, st.vals, vals[cur])
+        cl.enqueue_copy(self.queue, st.base, base[cur])
+        self.queue.finish()
+        return GrowthRun(st, steps, seconds, converged)

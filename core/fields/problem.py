@@ -1,0 +1,51 @@
+"""The growth problem: a mesh's operators in normalised model units, ready for a backend."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+
+from .. import operators as ops
+from .params import GrowthParams
+
+
+@dataclass(frozen=True)
+class GrowthProblem:
+    """Operators of one mesh for field growth, in model units (mm times ``scale``).
+
+    weights : (n, n) csr float64, cotangent edge weights (positive, zero diagonal)
+    degree : (n,) float64, row sums of ``weights``
+    mass : (n,) float64, lumped vertex areas in model units^2
+    scale : model units per mm, chosen so the mean edge length equals params.target_edge
+    lambda_max : largest eigenvalue of mass^-1 (diag(degree) - weights)
+    dt : explicit time step; dt * (mu / 2) * a^2 * lambda_max == params.cfl
+    """
+
+    weights: sp.csr_matrix
+    degree: np.ndarray
+    mass: np.ndarray
+    scale: float
+    lambda_max: float
+    dt: float
+    params: GrowthParams
+
+    @property
+    def n_vertices(self) -> int:
+        return self.weights.shape[0]
+
+    @classmethod
+    def build(cls, vertices: np.ndarray, faces: np.ndarray, params: GrowthParams | None = None) -> "GrowthProblem":
+        """vertices : (n, 3) float, mm; faces : (m, 3) int."""
+        params = params or GrowthParams()
+        scale = params.target_edge / ops.mean_edge_length(vertices, faces)
+        v = np.asarray(vertices, dtype=np.float64) * scale
+        W = ops.cotangent_weights(v, faces, clamp=True)
+        W.sort_indices()
+        degree = np.asarray(W.sum(axis=1)).ravel()
+        mass = ops.lumped_mass(v, faces)
+        mass = np.maximum(mass, 1e-12 * max(float(mass.mean()), 1e-30))
+        lam = ops.largest_eigenvalue(ops.stiffness(W), mass)
+        dt = params.cfl / (0.5 * params.mu * params.gradient**2 * lam)
+        return cls(W, degree, mass, float(scale), lam, float(dt), params)

@@ -1,0 +1,91 @@
+"""The growth loop shared by all backends: step until converged, with progress and errors."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Callable, Protocol
+
+import numpy as np
+
+from ..errors import TesseraError
+from .problem import GrowthProblem
+from .state import FieldState, Pins
+
+
+@dataclass(frozen=True)
+class StepStats:
+    """What one step did: vertices updated and the largest value change."""
+
+    active: int
+    change: float
+
+
+@dataclass(frozen=True)
+class GrowthRun:
+    """Outcome of growing fields to equilibrium."""
+
+    state: FieldState
+    steps: int
+    seconds: float
+    converged: bool
+
+
+ProgressFn = Callable[[int, int, float], None]  # (step, active vertices, max base)
+
+
+class FieldBackend(Protocol):
+    """What a backend offers: a name, a device description, a state conversion, a step."""
+
+    name: str
+    device: str
+
+    def to_native(self, state: FieldState) -> FieldState: ...
+
+    def step(self, problem: GrowthProblem, st: FieldState, n_cells: int, movable: np.ndarray | None) -> StepStats: ...
+
+
+def grow_fields(
+    backend,
+    problem: GrowthProblem,
+    state: FieldState,
+    pins: Pins,
+    movable: np.ndarray | None = None,
+    progress: ProgressFn | None = None,
+) -> GrowthRun:
+    """Grow ``state`` (not modified) to equilibrium on ``backend``; seeds pinned at 1.
+
+    movable : (n,) bool or None; vertices outside it keep their values (active-area editing).
+    Converged when nothing can move (no vertex sees both a cell and the base), or when the
+    base layer is below ``base_tol`` everywhere and no value changes by ``change_tol``.
+    """
+    p = problem.params
+    if hasattr(backend, "grow"):
+        return backend.grow(problem, state, pins, movable, progress)
+    st = backend.to_native(state)
+    st.pin(pins)
+    n_cells = pins.n_cells
+    t0 = time.perf_counter()
+    steps = 0
+    converged = False
+    while steps < p.max_steps:
+        stats = backend.step(problem, st, n_cells, movable)
+        if stats.active == 0:
+            converged = True
+            break
+        st.pin(pins)
+        steps += 1
+        if steps % p.check_every == 0:
+            max_base = float(st.base.max()) if movable is None else float(st.base[movable].max())
+            if progress is not None:
+                progress(steps, stats.active, max_base)
+            if max_base <= p.base_tol and stats.change < p.change_tol:
+                converged = True
+                break
+    seconds = time.perf_counter() - t0
+    if not converged:
+        raise TesseraError(
+            f"field growth did not converge in {p.max_steps} steps; the mesh may have regions no "
+            "seed can reach (add seeds there) or very uneven triangles (remesh it)"
+        )
+    return GrowthRun(st, steps, seconds, converged)
