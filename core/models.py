@@ -10,6 +10,7 @@ import numpy as np
 import trimesh
 from scipy import sparse
 from scipy.sparse import csgraph
+from scipy.spatial import cKDTree
 
 from .errors import ParameterError
 
@@ -20,7 +21,7 @@ DEFAULT_MODEL_HEIGHT = 150.0
 
 # Frequency of the geodesic sphere the default model is built from: 10*f^2 + 2 vertices.
 _DEFAULT_FREQUENCY = 44
-_RELAX_ITERATIONS = 40
+_RELAX_ITERATIONS = 12
 
 
 def icosphere(subdivisions: int, radius: float = 50.0) -> tuple[np.ndarray, np.ndarray]:
@@ -91,23 +92,24 @@ def geodesic_sphere(frequency: int) -> tuple[np.ndarray, np.ndarray]:
 
 def _close_pairs(points: np.ndarray, tol: float) -> np.ndarray:
     """Index pairs ``(k, 2) int64`` of points closer than ``tol``."""
-    from scipy.spatial import cKDTree
-
     pairs = cKDTree(points).query_pairs(tol, output_type="ndarray")
     return pairs.reshape(-1, 2).astype(np.int64)
 
 
 # --------------------------------------------------------------------------------------
-# The default model: a closed, lobed vase, star-shaped about a point on its axis.
+# The default model: a closed, lobed vase. Every ray that leaves a segment of its axis
+# perpendicularly (or from the segment's ends, outwards) meets the surface once, so
+# "slide along that ray" is a projection onto the surface.
 # --------------------------------------------------------------------------------------
 
-_CENTRE = np.array([0.0, 0.0, 0.5 * DEFAULT_MODEL_HEIGHT])
+# Ends of the axis segment the projection rays start from, mm.
+_AXIS_LOW, _AXIS_HIGH = 0.22 * DEFAULT_MODEL_HEIGHT, 0.80 * DEFAULT_MODEL_HEIGHT
 
 # Gaussian bumps on the wall: (height fraction t, azimuth rad, width in t, amplitude).
 _BUMPS = (
-    (0.30, 0.6, 0.10, 0.10),
-    (0.55, 2.9, 0.09, 0.08),
-    (0.22, 4.3, 0.08, 0.07),
+    (0.32, 0.6, 0.10, 0.12),
+    (0.56, 2.9, 0.09, 0.10),
+    (0.20, 4.3, 0.08, 0.09),
 )
 
 
@@ -127,7 +129,7 @@ def _wall_radius(t: np.ndarray, phi: np.ndarray) -> np.ndarray:
     )
     # Three soft lobes that twist up the body, fading out at the poles.
     fade = np.sin(np.pi * t) ** 2
-    lobes = 0.07 * fade * np.cos(3.0 * (phi - 1.6 * t))
+    lobes = 0.08 * fade * np.cos(3.0 * (phi - 1.6 * t))
     bumps = np.zeros_like(t)
     for tb, pb, width, amp in _BUMPS:
         dphi = np.mod(phi - pb + np.pi, 2.0 * np.pi) - np.pi
@@ -144,12 +146,14 @@ def _inside(points: np.ndarray) -> np.ndarray:
 
 
 def _project(points: np.ndarray, window: float | None = None) -> np.ndarray:
-    """Move ``points : (n, 3) mm`` along rays from the model centre onto its surface.
+    """Move ``points : (n, 3) mm`` onto the surface along rays from the nearest axis point.
 
     With ``window`` (mm) the search starts within that distance of each point, falling
     back to the whole ray where the surface is not there; precision ~1e-5 mm.
     """
-    rays = points - _CENTRE
+    origin = np.zeros_like(points)
+    origin[:, 2] = np.clip(points[:, 2], _AXIS_LOW, _AXIS_HIGH)
+    rays = points - origin
     dist = np.linalg.norm(rays, axis=1)
     rays /= dist[:, None]
     lo = np.zeros(len(points))
@@ -157,16 +161,16 @@ def _project(points: np.ndarray, window: float | None = None) -> np.ndarray:
     if window is not None:
         near_lo = np.maximum(dist - window, 0.0)
         near_hi = dist + window
-        ok = _inside(_CENTRE + rays * near_lo[:, None]) & ~_inside(_CENTRE + rays * near_hi[:, None])
+        ok = _inside(origin + rays * near_lo[:, None]) & ~_inside(origin + rays * near_hi[:, None])
         lo = np.where(ok, near_lo, lo)
         hi = np.where(ok, near_hi, hi)
     steps = int(np.ceil(np.log2((hi - lo).max() / 1e-5)))
     for _ in range(steps):
         mid = 0.5 * (lo + hi)
-        inside = _inside(_CENTRE + rays * mid[:, None])
+        inside = _inside(origin + rays * mid[:, None])
         lo = np.where(inside, mid, lo)
         hi = np.where(inside, hi, mid)
-    return _CENTRE + rays * (0.5 * (lo + hi))[:, None]
+    return origin + rays * (0.5 * (lo + hi))[:, None]
 
 
 def _relax(vertices: np.ndarray, faces: np.ndarray, iterations: int) -> np.ndarray:
@@ -194,7 +198,7 @@ def default_model() -> tuple[np.ndarray, np.ndarray]:
     sphere, faces = geodesic_sphere(_DEFAULT_FREQUENCY)
     # Stretch the sphere towards the model's proportions before the first projection,
     # so that rays start out roughly evenly spread over the surface.
-    start = _CENTRE + sphere * np.array([45.0, 45.0, 75.0])
+    start = np.array([0.0, 0.0, 0.5 * DEFAULT_MODEL_HEIGHT]) + sphere * np.array([45.0, 45.0, 75.0])
     vertices = _relax(_project(start), faces, _RELAX_ITERATIONS)
     # Exact height and a foot on z = 0.
     z0, z1 = vertices[:, 2].min(), vertices[:, 2].max()

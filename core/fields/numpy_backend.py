@@ -6,7 +6,20 @@ The per-cell update (only (cell, base) pairs move, so the SPEC's double sum coll
     d phi_b / dt = - sum_i d phi_i / dt
 
 with ``Lp f = (degree * f - weights @ f) / mass`` (minus the surface Laplacian) and n_v the
-number of phases present at vertex v (its cells plus the base). A cell is *present* at v when
+number of phases present at vertex v (its cells plus the base).
+
+Time stepping is explicit except for each vertex's own term of the Laplacian
+(``degree * f / mass``), which is taken at the new time together with the partition of unity.
+With ``k = mu/n_v * a^2/2 / mass`` and ``c = dt * k * degree`` the new values solve, per vertex,
+
+    phi_i' (1 + c) = E_i + c phi_b',   phi_b' = 1 - sum_i phi_i'
+    E_i = phi_i + dt * ( mu/n_v (w (phi_i - phi_b) + e sqrt(phi_i phi_b)) + k (s_i - s_b) )
+
+(``s = weights @ f``, the neighbours' share), in closed form. Where c is small (almost every
+vertex at the chosen step) this is explicit Euler; on the few vertices of sliver triangles,
+whose stiffness would otherwise set the step for the whole mesh, the update stays a convex
+combination and cannot blow up. The step is set by the 99th percentile of the vertices'
+stiffness, not by the single worst vertex (see GrowthProblem). A cell is *present* at v when
 it is nonzero at v or at a neighbour (it is in v's stencil); the pair (i, base) acts only where
 both are present, so finished borders (no base nearby) freeze. After each explicit step values
 are clipped to [0, 1] (the obstacle), values below ``drop_below`` trimmed, the K largest kept,
@@ -73,17 +86,22 @@ class NumpyBackend:
         lap_phi = (problem.degree[v] * phi - sigma) / problem.mass[v]
 
         bA = base[A]
-        lap_b = (problem.degree[A] * bA - problem.weights[A] @ base) / problem.mass[A]
-        n_local = np.bincount(r, minlength=a) + 1.0
+        sigma_b = problem.weights[A] @ base
+        n_local = np.bincount(r, minlength=a).astype(np.float64)
+        kappa = (p.mu / (n_local + 1.0)) * 0.5 * p.gradient**2 / problem.mass[A]
+        coupling = problem.dt * kappa * problem.degree[A]
         b = bA[r]
-        rate = (p.mu / n_local[r]) * (
-            p.penalty * (phi - b)
-            - 0.5 * p.gradient**2 * (lap_phi - lap_b[r])
-            + p.contact * np.sqrt(phi * b)
+        explicit = phi + problem.dt * (
+            (p.mu / (n_local[r] + 1.0)) * (p.penalty * (phi - b) + p.contact * np.sqrt(phi * b))
+            + kappa[r] * (sigma - sigma_b[r])
         )
-        new_phi = np.clip(phi + problem.dt * rate, 0.0, 1.0)
+        total_new = (np.bincount(r, weights=explicit, minlength=a) + n_local * coupling) / (
+            1.0 + coupling * (1.0 + n_local))
+        new_b = 1.0 - total_new
+        new_phi = (explicit + coupling[r] * new_b[r]) / (1.0 + coupling[r])
+        new_phi = np.clip(new_phi, 0.0, 1.0)
         new_phi[new_phi < p.drop_below] = 0.0
-        new_b = np.clip(bA - problem.dt * np.bincount(r, weights=rate, minlength=a), 0.0, 1.0)
+        new_b = np.clip(new_b, 0.0, 1.0)
         new_b[new_b < p.drop_below] = 0.0
         change = max(float(np.abs(new_phi - phi).max(initial=0.0)), float(np.abs(new_b - bA).max()))
 

@@ -81,14 +81,16 @@ class OpenCLBackend:
         self._bufs: dict[str, object] = {}
         log.info("OpenCL backend on %s", self.device)
 
-    def _program(self, slots: int):
+    def _kernel(self, slots: int):
+        """The (grow_step, commit) kernels for ``slots`` slots per vertex, built once."""
         if slots not in self._programs:
             real = "double" if self.dtype == np.float64 else "float"
             opts = [f"-DK={slots}", f"-DREAL={real}"]
             try:
-                self._programs[slots] = self._cl.Program(self.ctx, self._src).build(options=opts)
+                prog = self._cl.Program(self.ctx, self._src).build(options=opts)
             except Exception as exc:  # noqa: BLE001
                 raise BackendError(f"OpenCL kernel build failed on {self.device}: {exc}") from exc
+            self._programs[slots] = (self._cl.Kernel(prog, "grow_step"), self._cl.Kernel(prog, "commit"))
         return self._programs[slots]
 
     def _upload_problem(self, problem: GrowthProblem) -> None:
@@ -120,7 +122,7 @@ class OpenCLBackend:
         cl, mf = self._cl, self._cl.mem_flags
         p = problem.params
         n, K = state.ids.shape
-        prog = self._program(K)
+        grow_step, commit = self._kernel(K)
         self._upload_problem(problem)
         st = self.to_native(state)
         st.pin(pins)
@@ -131,34 +133,43 @@ class OpenCLBackend:
         def buf(a):
             return cl.Buffer(self.ctx, mf.READ_WRITE | mf.COPY_HOST_PTR, hostbuf=np.ascontiguousarray(a))
 
-        ids = [buf(st.ids), buf(st.ids)]
-        vals = [buf(st.vals), buf(st.vals)]
-        base = [buf(st.base), buf(st.base)]
-        pin_buf = buf(pinned)
-        mov_buf = buf(mov)
+        ids, vals, base = buf(st.ids), buf(st.vals), buf(st.base)
+        scratch = (buf(st.ids), buf(st.vals), buf(st.base))
+        changed = buf(np.zeros(n, dtype=np.uint8))
+        pin_buf, mov_buf = buf(pinned), buf(mov)
+        stamp = buf(np.full(n, -1, dtype=np.int32))
+        lists = [buf(np.arange(n, dtype=np.int32)), buf(np.zeros(n, dtype=np.int32))]
+        next_count = np.zeros(1, dtype=np.int32)
+        count_buf = buf(next_count)
         flags = np.zeros(3, dtype=np.int32)
         flags_buf = buf(flags)
-        kernel = prog.grow_step
         real = self.dtype
         b = self._bufs
         scalars = [real(problem.dt), real(p.mu), real(p.penalty), real(0.5 * p.gradient**2), real(p.contact),
                    real(p.drop_below), real(p.change_tol), real(p.base_tol)]
         t0 = time.perf_counter()
-        steps, cur, converged = 0, 0, False
+        steps, count, cur, converged = 0, n, 0, False
         while steps < p.max_steps:
+            if count == 0:
+                converged = True
+                break
             check = (steps + 1) % p.check_every == 0
             if check:
                 cl.enqueue_fill_buffer(self.queue, flags_buf, np.int32(0), 0, flags.nbytes)
-            nxt = 1 - cur
-            kernel(self.queue, (n,), None, np.int32(n), b["indptr"], b["indices"], b["weights"], b["degree"],
-                   b["mass"], ids[cur], vals[cur], base[cur], ids[nxt], vals[nxt], base[nxt], pin_buf, mov_buf,
-                   *scalars, flags_buf)
-            cur = nxt
+            size = ((count + 63) // 64) * 64
+            grow_step(self.queue, (size,), (64,), np.int32(count), lists[cur], b["indptr"], b["indices"],
+                      b["weights"], b["degree"], b["mass"], ids, vals, base, *scratch, changed, pin_buf, mov_buf,
+                      *scalars, flags_buf)
+            cl.enqueue_fill_buffer(self.queue, count_buf, np.int32(0), 0, 4)
+            commit(self.queue, (size,), (64,), np.int32(count), lists[cur], b["indptr"], b["indices"], *scratch,
+                   changed, ids, vals, base, stamp, np.int32(steps), lists[1 - cur], count_buf)
+            cl.enqueue_copy(self.queue, next_count, count_buf)
+            count, cur = int(next_count[0]), 1 - cur
             steps += 1
             if check:
                 cl.enqueue_copy(self.queue, flags, flags_buf)
                 if progress is not None:
-                    progress(steps, int(flags[0]), float(flags[2]))
+                    progress(steps, count, float(flags[2]))
                 if flags[0] == 0 or (flags[1] == 0 and flags[2] == 0):
                     converged = True
                     break
@@ -169,8 +180,8 @@ class OpenCLBackend:
                 f"field growth did not converge in {p.max_steps} steps; the mesh may have regions no "
                 "seed can reach (add seeds there) or very uneven triangles (remesh it)"
             )
-        cl.enqueue_copy(self.queue, st.ids, ids[cur])
-        cl.enqueue_copy(self.queue, st.vals, vals[cur])
-        cl.enqueue_copy(self.queue, st.base, base[cur])
+        cl.enqueue_copy(self.queue, st.ids, ids)
+        cl.enqueue_copy(self.queue, st.vals, vals)
+        cl.enqueue_copy(self.queue, st.base, base)
         self.queue.finish()
         return GrowthRun(st, steps, seconds, converged)

@@ -15,7 +15,11 @@ class GrowthParams:
     target_edge : mean edge length the mesh is scaled to, in model units. The coefficients fix
         the band width at about pi*a/sqrt(2w) ~ 1 model unit, so 0.25 makes it about four edges
         wide on every mesh, whatever its size in mm.
+    max_edge : edges longer than this (model units) are split before growing; fronts stall on
+        triangles much wider than the band (0.4 slows them, 0.5 stops them).
     cfl : fraction of the explicit-Euler stability limit used for the time step.
+    stiffness_quantile : the step is limited by this quantile of the vertices' stiffness, not
+        by the stiffest vertex (see GrowthProblem).
     slots : fields kept per vertex (largest first); more cells meeting at a vertex are dropped.
     drop_below : field values below this are trimmed to zero after each step.
     base_tol, change_tol : converged when no base value exceeds base_tol and no field value
@@ -29,7 +33,9 @@ class GrowthParams:
     gradient: float = 1.0 / 25.0
     penalty: float = 1.0 / 125.0
     target_edge: float = 0.25
+    max_edge: float = 0.35
     cfl: float = 0.8
+    stiffness_quantile: float = 0.99
     slots: int = 4
     drop_below: float = 1e-6
     base_tol: float = 1e-3
@@ -38,7 +44,7 @@ class GrowthParams:
     check_every: int = 10
 
     def __post_init__(self) -> None:
-        positive = ("mu", "gradient", "penalty", "target_edge", "cfl", "base_tol", "change_tol")
+        positive = ("mu", "gradient", "penalty", "target_edge", "max_edge", "cfl", "base_tol", "change_tol")
         for name in positive:
             if not getattr(self, name) > 0:
                 raise ParameterError(f"growth parameter {name} must be > 0, got {getattr(self, name)}")
@@ -46,6 +52,8 @@ class GrowthParams:
             raise ParameterError(f"growth parameter cfl must be in (0, 1], got {self.cfl}")
         if not 2 <= self.slots <= 8:
             raise ParameterError(f"growth parameter slots must be in [2, 8], got {self.slots}")
+        if not 0.5 <= self.stiffness_quantile <= 1.0:
+            raise ParameterError(f"growth parameter stiffness_quantile must be in [0.5, 1], got {self.stiffness_quantile}")
         if self.max_steps < 1 or self.check_every < 1:
             raise ParameterError("growth parameters max_steps and check_every must be >= 1")
 

@@ -20,7 +20,10 @@ class GrowthProblem:
     mass : (n,) float64, lumped vertex areas in model units^2
     scale : model units per mm, chosen so the mean edge length equals params.target_edge
     lambda_max : largest eigenvalue of mass^-1 (diag(degree) - weights)
-    dt : explicit time step; dt * (mu / 2) * a^2 * lambda_max == params.cfl
+    dt : time step; dt * (mu / 2) * a^2 * lambda_ref == params.cfl, where lambda_ref is
+        lambda_max or, when smaller, the stiffness_quantile of the per-vertex bound
+        2 degree / mass: a handful of sliver triangles then no longer dictate the step for the
+        whole mesh (their vertices are stepped semi-implicitly, see numpy_backend)
     """
 
     weights: sp.csr_matrix
@@ -36,10 +39,13 @@ class GrowthProblem:
         return self.weights.shape[0]
 
     @classmethod
-    def build(cls, vertices: np.ndarray, faces: np.ndarray, params: GrowthParams | None = None) -> "GrowthProblem":
-        """vertices : (n, 3) float, mm; faces : (m, 3) int."""
+    def build(cls, vertices: np.ndarray, faces: np.ndarray, params: GrowthParams | None = None,
+              scale: float | None = None) -> "GrowthProblem":
+        """vertices : (n, 3) float, mm; faces : (m, 3) int; scale : model units per mm
+        (default: target_edge / mean edge length)."""
         params = params or GrowthParams()
-        scale = params.target_edge / ops.mean_edge_length(vertices, faces)
+        if scale is None:
+            scale = params.target_edge / ops.mean_edge_length(vertices, faces)
         v = np.asarray(vertices, dtype=np.float64) * scale
         W = ops.cotangent_weights(v, faces, clamp=True)
         W.sort_indices()
@@ -47,5 +53,6 @@ class GrowthProblem:
         mass = ops.lumped_mass(v, faces)
         mass = np.maximum(mass, 1e-12 * max(float(mass.mean()), 1e-30))
         lam = ops.largest_eigenvalue(ops.stiffness(W), mass)
-        dt = params.cfl / (0.5 * params.mu * params.gradient**2 * lam)
+        lam_ref = min(lam, float(np.quantile(2.0 * degree / mass, params.stiffness_quantile)))
+        dt = params.cfl / (0.5 * params.mu * params.gradient**2 * lam_ref)
         return cls(W, degree, mass, float(scale), lam, float(dt), params)

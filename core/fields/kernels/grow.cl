@@ -1,7 +1,14 @@
-// Layered-field growth: one explicit step, one work-item per vertex.
-// Same update as core/fields/numpy_backend.py (see its docstring for the model); the state
-// is the slot layout of core/fields/state.py: K (cell, value) slots per vertex, sorted by
-// value (largest first, ties: smaller cell first), empty slots (-1, 0) at the end.
+// Layered-field growth on a work list, one work-item per listed vertex.
+// Same update as core/fields/numpy_backend.py (its docstring states the model); the state is
+// the slot layout of core/fields/state.py: K (cell, value) slots per vertex, sorted by value
+// (largest first, ties: smaller cell first), empty slots (-1, 0) at the end.
+//
+// A step is two kernels. grow_step computes the new values of the listed vertices from the
+// current state into scratch arrays (reads only the state). commit writes the vertices that
+// changed back into the state and lists their stencils (the vertex and its neighbours) as the
+// next step's work list; a vertex whose stencil did not change would compute the same values
+// again, so the list holds exactly the vertices that can move, and an empty list means the
+// fields are stationary. Only the moving fronts cost anything.
 // Build options: -DK=<slots> -DREAL=float|double
 
 #ifndef K
@@ -14,70 +21,52 @@
 
 typedef REAL real;
 
-static void copy_vertex(const int v, __global const int* ids_in, __global const real* vals_in,
-                        __global const real* base_in, __global int* ids_out,
-                        __global real* vals_out, __global real* base_out)
-{
-    for (int s = 0; s < K; ++s) {
-        ids_out[v * K + s] = ids_in[v * K + s];
-        vals_out[v * K + s] = vals_in[v * K + s];
-    }
-    base_out[v] = base_in[v];
-}
-
 __kernel void grow_step(
-    const int n,
+    const int count, __global const int* worklist,
     __global const int* indptr, __global const int* indices, __global const real* weights,
     __global const real* degree, __global const real* mass,
-    __global const int* ids_in, __global const real* vals_in, __global const real* base_in,
-    __global int* ids_out, __global real* vals_out, __global real* base_out,
+    __global const int* ids, __global const real* vals, __global const real* base,
+    __global int* ids_new, __global real* vals_new, __global real* base_new,
+    __global uchar* changed,
     __global const int* pinned, __global const uchar* movable,
     const real dt, const real mu, const real penalty, const real half_a2, const real contact,
     const real drop, const real change_tol, const real base_tol,
     __global int* flags)   // [0] some vertex moved, [1] a change > change_tol, [2] base > base_tol
 {
-    const int v = get_global_id(0);
-    if (v >= n) return;
+    const int i = get_global_id(0);
+    if (i >= count) return;
+    const int v = worklist[i];
+    changed[i] = 0;
+    if (pinned[v] >= 0 || !movable[v]) return;
 
-    const int pin = pinned[v];
-    if (pin >= 0) {
-        ids_out[v * K] = pin;
-        vals_out[v * K] = (real)1;
-        for (int s = 1; s < K; ++s) { ids_out[v * K + s] = -1; vals_out[v * K + s] = (real)0; }
-        base_out[v] = (real)0;
-        return;
-    }
-
-    const real bv = base_in[v];
+    const real bv = base[v];
     const int start = indptr[v], end = indptr[v + 1];
     int base_near = bv > (real)0, cell_near = bv < (real)1;
     for (int e = start; e < end; ++e) {
-        const real bu = base_in[indices[e]];
+        const real bu = base[indices[e]];
         base_near |= bu > (real)0;
         cell_near |= bu < (real)1;
     }
-    if (!(base_near && cell_near) || !movable[v]) {
-        copy_vertex(v, ids_in, vals_in, base_in, ids_out, vals_out, base_out);
+    if (!(base_near && cell_near)) {
         if (bv > base_tol) flags[2] = 1;
         return;
     }
-    flags[0] = 1;
 
     int cid[MAXC];
     real cphi[MAXC], csig[MAXC];
     int nc = 0;
     for (int s = 0; s < K; ++s) {
-        const int c = ids_in[v * K + s];
+        const int c = ids[v * K + s];
         if (c < 0) break;
-        cid[nc] = c; cphi[nc] = vals_in[v * K + s]; csig[nc] = (real)0; ++nc;
+        cid[nc] = c; cphi[nc] = vals[v * K + s]; csig[nc] = (real)0; ++nc;
     }
     real sb = (real)0;
     for (int e = start; e < end; ++e) {
         const int u = indices[e];
         const real w = weights[e];
-        sb += w * base_in[u];
+        sb += w * base[u];
         for (int s = 0; s < K; ++s) {
-            const int c = ids_in[u * K + s];
+            const int c = ids[u * K + s];
             if (c < 0) break;
             int j = 0;
             while (j < nc && cid[j] != c) ++j;
@@ -85,49 +74,87 @@ __kernel void grow_step(
                 if (nc == MAXC) continue;
                 cid[nc] = c; cphi[nc] = (real)0; csig[nc] = (real)0; ++nc;
             }
-            csig[j] += w * vals_in[u * K + s];
+            csig[j] += w * vals[u * K + s];
         }
     }
 
-    const real dv = degree[v], mv = mass[v];
-    const real lap_b = (dv * bv - sb) / mv;
+    // explicit terms, then each vertex's own Laplacian term implicitly with the partition of
+    // unity (closed form; see numpy_backend.py)
+    const real dv = degree[v];
     const real rate_scale = mu / (real)(nc + 1);
-    real sum_rate = (real)0, change = (real)0;
+    const real kappa = rate_scale * half_a2 / mass[v];
+    const real coupling = dt * kappa * dv;
+    real sum_explicit = (real)0;
     for (int j = 0; j < nc; ++j) {
         const real phi = cphi[j];
-        const real lap = (dv * phi - csig[j]) / mv;
-        const real rate = rate_scale * (penalty * (phi - bv) - half_a2 * (lap - lap_b)
-                                        + contact * sqrt(phi * bv));
-        real np = clamp(phi + dt * rate, (real)0, (real)1);
-        if (np < drop) np = (real)0;
-        change = fmax(change, fabs(np - phi));
-        cphi[j] = np;
-        sum_rate += rate;
+        const real ex = phi + dt * (rate_scale * (penalty * (phi - bv) + contact * sqrt(phi * bv))
+                                    + kappa * (csig[j] - sb));
+        csig[j] = ex;
+        sum_explicit += ex;
     }
-    real nb = clamp(bv - dt * sum_rate, (real)0, (real)1);
+    const real total_new = (sum_explicit + (real)nc * coupling) / ((real)1 + coupling * (real)(1 + nc));
+    real nb = clamp((real)1 - total_new, (real)0, (real)1);
+    real change = fabs(nb - bv);
+    const real nb_raw = (real)1 - total_new;
+    for (int j = 0; j < nc; ++j) {
+        real np = clamp((csig[j] + coupling * nb_raw) / ((real)1 + coupling), (real)0, (real)1);
+        if (np < drop) np = (real)0;
+        change = fmax(change, fabs(np - cphi[j]));
+        cphi[j] = np;
+    }
     if (nb < drop) nb = (real)0;
-    change = fmax(change, fabs(nb - bv));
 
     // insertion sort by value descending, ties by cell id ascending
-    for (int i = 1; i < nc; ++i) {
-        const int ci = cid[i];
-        const real pi = cphi[i];
-        int j = i - 1;
-        while (j >= 0 && (cphi[j] < pi || (cphi[j] == pi && cid[j] > ci))) {
+    for (int a = 1; a < nc; ++a) {
+        const int ca = cid[a];
+        const real pa = cphi[a];
+        int j = a - 1;
+        while (j >= 0 && (cphi[j] < pa || (cphi[j] == pa && cid[j] > ca))) {
             cid[j + 1] = cid[j]; cphi[j + 1] = cphi[j]; --j;
         }
-        cid[j + 1] = ci; cphi[j + 1] = pi;
+        cid[j + 1] = ca; cphi[j + 1] = pa;
     }
     int kept = 0;
     real total = nb;
     while (kept < K && kept < nc && cphi[kept] > (real)0) { total += cphi[kept]; ++kept; }
     if (total <= (real)0) { nb = (real)1; total = (real)1; }
     const real inv = (real)1 / total;
+    int differs = 0;
     for (int s = 0; s < K; ++s) {
-        if (s < kept) { ids_out[v * K + s] = cid[s]; vals_out[v * K + s] = cphi[s] * inv; }
-        else { ids_out[v * K + s] = -1; vals_out[v * K + s] = (real)0; }
+        const int c = s < kept ? cid[s] : -1;
+        const real x = s < kept ? cphi[s] * inv : (real)0;
+        ids_new[i * K + s] = c;
+        vals_new[i * K + s] = x;
+        differs |= (c != ids[v * K + s]) | (x != vals[v * K + s]);
     }
-    base_out[v] = nb * inv;
+    base_new[i] = nb * inv;
+    differs |= base_new[i] != bv;
+    changed[i] = (uchar)differs;
+    if (differs) flags[0] = 1;
     if (change > change_tol) flags[1] = 1;
     if (nb * inv > base_tol) flags[2] = 1;
+}
+
+__kernel void commit(
+    const int count, __global const int* worklist,
+    __global const int* indptr, __global const int* indices,
+    __global const int* ids_new, __global const real* vals_new, __global const real* base_new,
+    __global const uchar* changed,
+    __global int* ids, __global real* vals, __global real* base,
+    __global int* stamp, const int step,
+    __global int* next_list, __global int* next_count)
+{
+    const int i = get_global_id(0);
+    if (i >= count || !changed[i]) return;
+    const int v = worklist[i];
+    for (int s = 0; s < K; ++s) {
+        ids[v * K + s] = ids_new[i * K + s];
+        vals[v * K + s] = vals_new[i * K + s];
+    }
+    base[v] = base_new[i];
+    if (atomic_xchg(&stamp[v], step) != step) next_list[atomic_inc(next_count)] = v;
+    for (int e = indptr[v]; e < indptr[v + 1]; ++e) {
+        const int u = indices[e];
+        if (atomic_xchg(&stamp[u], step) != step) next_list[atomic_inc(next_count)] = u;
+    }
 }

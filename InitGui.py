@@ -1,0 +1,48 @@
+# Tessera workbench: GUI start-up, run by FreeCAD once the GUI is up.
+#
+# FreeCAD runs this file through exec() inside a function, without __file__. Names defined
+# here at top level are NOT visible from inside the methods below (they are locals of
+# FreeCAD's loader, not globals), so every method imports what it uses. The addon folder is
+# on sys.path, which is how `freecad_workbench` is found (and its paths module knows where
+# the icons are). Keep start-up cheap: commands are imported in Initialize(), i.e. when the
+# user first activates the workbench.
+
+import FreeCADGui
+
+
+class TesseraWorkbench(FreeCADGui.Workbench):
+    """Tessera: Voronoi-like cellular structures on surface meshes."""
+
+    MenuText = "Tessera"
+    ToolTip = "Tessera: grow Voronoi-like cellular structures on surface meshes"
+
+    def __init__(self):
+        # The icon path is only known through an importable module (no __file__ here).
+        # package.xml's workbench <icon> replaces this one when FreeCAD loads the addon
+        # from a Mod folder; this keeps the icon when it is registered any other way.
+        from freecad_workbench import paths
+
+        self.__class__.Icon = paths.ICON_PATH
+
+    def Initialize(self):
+        """Register commands, toolbars and menus (runs on first activation)."""
+        from freecad_workbench.gui import commands
+
+        commands.register()
+        self.appendToolbar("Tessera", commands.TOOLBAR)
+        self.appendMenu("Tessera", commands.MENU)
+
+    def Activated(self):
+        pass
+
+    def Deactivated(self):
+        pass
+
+    def ContextMenu(self, recipient):
+        pass
+
+    def GetClassName(self):
+        return "Gui::PythonWorkbench"
+
+
+FreeCADGui.addWorkbench(TesseraWorkbench())

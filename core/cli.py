@@ -1,0 +1,171 @@
+"""The ``tessera`` command line. Every user error becomes one line on stderr and exit code 2."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from . import __version__
+from .errors import TesseraError
+from .fields import BACKENDS
+from .seeds import PLACEMENTS
+
+log = logging.getLogger("tessera")
+
+
+class _Progress:
+    """Growth progress on stderr, at most once a second, after the first two seconds."""
+
+    def __init__(self, enabled: bool, label: str = "growing") -> None:
+        self.enabled, self.label = enabled, label
+        self.t0 = self.last = time.perf_counter()
+
+    def __call__(self, step: int, active: int, max_base: float) -> None:
+        now = time.perf_counter()
+        if self.enabled and now - self.t0 > 2.0 and now - self.last > 1.0:
+            self.last = now
+            print(f"tessera: {self.label}: step {step}, {now - self.t0:.0f} s", file=sys.stderr, flush=True)
+
+
+def _add_tessellation_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--cells", type=int, default=50, help="number of cells (default 50)")
+    p.add_argument("--placement", choices=PLACEMENTS, default="random", help="seed placement (default random)")
+    p.add_argument("--lloyd-iters", type=int, default=5, help="Lloyd iterations for --placement lloyd (default 5)")
+    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--backend", choices=BACKENDS, default="auto", help="compute backend (default auto)")
+    p.add_argument("--units", default="mm", help="units of the input file: mm, cm, m or in (default mm)")
+
+
+def _parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="tessera", description="Cellular structures on surface meshes.")
+    ap.add_argument("--version", action="version", version=f"tessera {__version__}")
+    ap.add_argument("-v", "--verbose", action="store_true", help="log details (backend, device) to stderr")
+    ap.add_argument("-q", "--quiet", action="store_true", help="no progress lines on stderr")
+    sub = ap.add_subparsers(dest="command", required=True)
+
+    t = sub.add_parser("tessellate", help="grow cells on a mesh and write the labelled mesh")
+    t.add_argument("mesh", help="input mesh (OBJ, STL, PLY, OFF, 3MF), or 'default' for the built-in model")
+    _add_tessellation_options(t)
+    t.add_argument("-o", "--output", required=True, help="output PLY with per-vertex 'cell' and colours")
+    t.add_argument("--png", help="also render the coloured mesh to this PNG")
+    t.add_argument("--json", action="store_true", help="print a JSON summary on stdout")
+
+    d = sub.add_parser("demo", help="run the pipeline on the built-in default model")
+    d.add_argument("-o", "--output", default="tessera-demo", help="output folder (default ./tessera-demo)")
+    d.add_argument("--cells", type=int, default=40)
+    d.add_argument("--backend", choices=BACKENDS, default="auto")
+
+    i = sub.add_parser("info", help="validate a mesh and print its report")
+    i.add_argument("mesh")
+    i.add_argument("--units", default="mm")
+
+    sub.add_parser("devices", help="list OpenCL devices and the backend 'auto' picks")
+    return ap
+
+
+def _load(path: str, units: str = "mm"):
+    from .mesh import from_arrays, load_mesh
+    from .models import default_model
+
+    if path == "default":
+        v, f = default_model()
+        return from_arrays(v, f, source="default model")
+    return load_mesh(path, units=units)
+
+
+def _write_outputs(tess, output: str, png: str | None) -> None:
+    from .colors import cell_colors, label_colors
+    from .ply import write_ply
+
+    ctx = tess.context
+    colors = label_colors(tess.input_labels, cell_colors(tess.adjacency, tess.n_cells))
+    top = tess.state.vals[: ctx.n_input, 0].astype(np.float32)
+    write_ply(output, ctx.input_vertices, ctx.input_faces, colors,
+              {"cell": tess.input_labels.astype(np.int32), "field": top})
+    if png:
+        from .render import render_views
+
+        render_views(ctx.input_vertices, ctx.input_faces, colors, png, title=f"{tess.n_cells} cells")
+
+
+def _tessellate(args, mesh, progress: bool):
+    from .tessellation import MeshContext, TessellationOptions, tessellate
+
+    options = TessellationOptions(cells=args.cells, placement=args.placement, lloyd_iters=args.lloyd_iters,
+                                  seed=args.seed, backend=args.backend)
+    context = MeshContext(mesh.vertices, mesh.faces)
+    return tessellate(context, options, progress=_Progress(progress))
+
+
+def cmd_tessellate(args) -> int:
+    mesh = _load(args.mesh, args.units)
+    for w in mesh.report.warnings:
+        log.info("mesh: %s", w)
+    tess = _tessellate(args, mesh, not args.quiet)
+    _write_outputs(tess, args.output, args.png)
+    if args.json:
+        out = tess.summary()
+        out["mesh"] = mesh.report.to_dict()
+        out["output"] = str(args.output)
+        print(json.dumps(out))
+    return 0
+
+
+def cmd_demo(args) -> int:
+    out = Path(args.output)
+    out.mkdir(parents=True, exist_ok=True)
+    mesh = _load("default")
+    ns = argparse.Namespace(cells=args.cells, placement="lloyd", lloyd_iters=3, seed=0, backend=args.backend)
+    tess = _tessellate(ns, mesh, not args.quiet)
+    ply, png = out / "tessellation.ply", out / "tessellation.png"
+    _write_outputs(tess, str(ply), str(png))
+    from .atomic import write_text
+
+    write_text(out / "tessellation.json", json.dumps(tess.summary(), indent=1))
+    print(f"tessera demo: {tess.n_cells} cells on the built-in model ({len(mesh.vertices)} vertices) "
+          f"in {tess.seconds_growth:.2f} s on {tess.backend} [{tess.device}]")
+    for p in (ply, png, out / "tessellation.json"):
+        print(f"  {p}")
+    return 0
+
+
+def cmd_info(args) -> int:
+    mesh = _load(args.mesh, args.units)
+    print(json.dumps(mesh.report.to_dict(), indent=1))
+    return 0
+
+
+def cmd_devices(args) -> int:
+    from .fields import get_backend
+    from .fields.opencl_backend import list_devices
+
+    for plat, dev in list_devices():
+        print(f"opencl: {dev.strip()} ({plat.strip()})")
+    b = get_backend("auto")
+    print(f"auto: {b.name} [{b.device}]")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
+                        format="tessera: %(message)s", stream=sys.stderr)
+    commands = {"tessellate": cmd_tessellate, "demo": cmd_demo, "info": cmd_info, "devices": cmd_devices}
+    try:
+        return commands[args.command](args)
+    except TesseraError as exc:
+        print(f"tessera: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("tessera: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,651 @@
+"""Mesh intake and validation: read a triangle surface mesh, clean it, check it, scale it to mm.
+
+Everything downstream works on a :class:`SurfaceMesh`: vertices in millimetres, triangles that
+share edges two at a time (a manifold, possibly with holes and several pieces), consistently
+wound. :func:`load_mesh` reads a file through trimesh; :func:`from_arrays` takes arrays (from a
+MeshLab ``MeshSet``, a FreeCAD mesh, a test); both run the same pipeline, in this order:
+
+1. parameter checks (``units``, ``max_vertices``), shape and index checks, scaling to mm,
+   NaN/inf check. Every tolerance below is in mm, after scaling.
+2. vertex merge: vertices at the same position (texture or normal seams, an STL's per-facet
+   corners, or closer than ``1e-9`` of the bounding-box diagonal) become one.
+3. degenerate faces (a repeated vertex, or area below ``1e-12 * diagonal**2``) and duplicate
+   faces (same three vertices in any order) are removed; vertices no face uses are removed.
+4. topology: non-manifold edges, non-manifold vertices and non-orientable surfaces are errors;
+   faces wound against their neighbours are flipped.
+
+What happens to indices: the output keeps the input's vertex order. Merging keeps the vertex
+with the lowest input index and drops the others; removal drops vertices without renumbering
+the rest out of order. So output vertex ``k`` is input vertex ``source_index[k]`` and
+``source_index`` is strictly increasing. Faces keep their input order too (removed ones are left
+out); a flipped face keeps its first vertex and swaps the other two. For OBJ files the input
+order is the file's ``v`` lines (read with trimesh's ``maintain_order``, so texture seams are
+not split apart in the first place); where faces carry texture or normal indices, trimesh
+drops the ``v`` lines after the last one a face uses (earlier indices are unaffected).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import os
+import warnings
+from dataclasses import dataclass
+from functools import cached_property
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from scipy import sparse
+from scipy.sparse import csgraph
+from scipy.spatial import cKDTree
+
+from core.errors import MeshError, ParameterError
+
+if TYPE_CHECKING:
+    import trimesh
+
+UNIT_SCALE: dict[str, float] = {"mm": 1.0, "cm": 10.0, "m": 1000.0, "in": 25.4}
+SUPPORTED_SUFFIXES = (".obj", ".stl", ".ply", ".off", ".3mf")
+DEFAULT_MAX_VERTICES = 5_000_000
+
+#: vertices closer than this fraction of the bounding-box diagonal are merged
+MERGE_TOLERANCE = 1e-9
+#: faces with an area below this fraction of the squared diagonal are degenerate
+AREA_TOLERANCE = 1e-12
+
+# units a file may declare (3MF does), mapped to UNIT_SCALE's keys
+_DECLARED_UNITS = {
+    "millimeter": "mm", "millimeters": "mm", "mm": "mm",
+    "centimeter": "cm", "centimeters": "cm", "cm": "cm",
+    "meter": "m", "meters": "m", "m": "m",
+    "inch": "in", "inches": "in", "in": "in",
+}
+
+_MESHLAB = "MeshLab: Filters > Cleaning and Repairing > "
+
+
+@dataclass(frozen=True)
+class MeshReport:
+    """What intake found and changed; every count refers to the mesh as given (before cleaning).
+
+    ``vertices_in - merged_vertices - unreferenced_vertices_removed == vertices`` and
+    ``faces_in - degenerate_faces_removed - duplicate_faces_removed == faces``.
+    """
+
+    source: str
+    vertices_in: int
+    faces_in: int
+    vertices: int
+    faces: int
+    merged_vertices: int
+    degenerate_faces_removed: int
+    duplicate_faces_removed: int
+    unreferenced_vertices_removed: int
+    boundary_loops: int
+    components: int
+    genus: int | None
+    scale: float
+    warnings: tuple[str, ...] = ()
+    flipped_faces: int = 0
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain JSON-ready dict (``warnings`` as a list)."""
+        out = dataclasses.asdict(self)
+        out["warnings"] = list(self.warnings)
+        return out
+
+
+@dataclass(frozen=True, eq=False)
+class SurfaceMesh:
+    """A validated triangle surface in millimetres.
+
+    vertices : (n, 3) float64, mm, C-contiguous, read-only
+    faces : (m, 3) int64, read-only; consistently wound, closed pieces wound outwards
+    report : what intake found and changed
+    source_index : (n,) int64, read-only; input vertex index of each vertex (see module doc),
+        or None when the mesh was built directly
+    """
+
+    vertices: np.ndarray
+    faces: np.ndarray
+    report: MeshReport
+    source_index: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        vertices = np.ascontiguousarray(self.vertices, dtype=np.float64)
+        faces = np.ascontiguousarray(self.faces, dtype=np.int64)
+        if vertices.ndim != 2 or vertices.shape[1] != 3:
+            raise MeshError(f"vertices must have shape (n, 3), got {vertices.shape}")
+        if faces.ndim != 2 or faces.shape[1] != 3:
+            raise MeshError(f"faces must have shape (m, 3), got {faces.shape}")
+        arrays = {"vertices": vertices, "faces": faces}
+        if self.source_index is not None:
+            arrays["source_index"] = np.ascontiguousarray(self.source_index, dtype=np.int64)
+        for name, array in arrays.items():
+            if array is getattr(self, name):
+                array = array.copy()  # never freeze the caller's own array
+            array.setflags(write=False)
+            object.__setattr__(self, name, array)
+
+    @cached_property
+    def fingerprint(self) -> str:
+        """sha256 hex of the vertices (little-endian float64 bytes) then faces (int64 bytes)."""
+        digest = hashlib.sha256()
+        digest.update(np.ascontiguousarray(self.vertices, dtype="<f8").tobytes())
+        digest.update(np.ascontiguousarray(self.faces, dtype="<i8").tobytes())
+        return digest.hexdigest()
+
+    def to_trimesh(self) -> "trimesh.Trimesh":
+        """A new ``trimesh.Trimesh`` (``process=False``) holding copies of the arrays."""
+        import trimesh
+
+        return trimesh.Trimesh(vertices=self.vertices.copy(), faces=self.faces.copy(), process=False)
+
+    def __repr__(self) -> str:
+        return (f"SurfaceMesh(source={self.report.source!r}, vertices={len(self.vertices)}, "
+                f"faces={len(self.faces)}, fingerprint={self.fingerprint[:12]})")
+
+
+def load_mesh(
+    path: str | os.PathLike,
+    units: str = "mm",
+    max_vertices: int = DEFAULT_MAX_VERTICES,
+) -> SurfaceMesh:
+    """Read a triangle mesh file (OBJ, STL, PLY, OFF, 3MF), then clean and check it.
+
+    path : the file; its suffix picks the reader
+    units : the unit the file's coordinates are in, one of ``UNIT_SCALE``; scaled to mm
+    max_vertices : refuse meshes with more vertices than this (counted after merging)
+
+    Several objects in one file (a 3MF build, an OBJ with several materials) are joined into
+    one mesh, their placements applied. Raises MeshError or ParameterError.
+    """
+    scale = _unit_scale(units)
+    _check_max_vertices(max_vertices)
+    path = Path(os.fspath(path))
+    source = str(path)
+    suffix = path.suffix.lower()
+    if suffix not in SUPPORTED_SUFFIXES:
+        what = f"unsupported file type {path.suffix!r}" if path.suffix else "no file suffix"
+        raise MeshError(
+            f"{source}: {what}; supported: {', '.join(SUPPORTED_SUFFIXES)}. Convert the mesh to "
+            f"one of them (e.g. with MeshLab: File > Export Mesh As)."
+        )
+    if not path.exists():
+        raise MeshError(f"{source}: file not found; check the path (working directory: {os.getcwd()})")
+    if not path.is_file():
+        raise MeshError(f"{source}: not a file; give the path of a mesh file")
+    if path.stat().st_size == 0:
+        raise MeshError(f"{source}: the file is empty (0 bytes); export the mesh again")
+    vertices, faces, declared = _read(path, suffix)
+    notes = []
+    if declared is not None and declared != units:
+        notes.append(
+            f"the file declares its units as {declared!r} but units={units!r} was given; "
+            f"pass units={declared!r} if the model comes out at the wrong size"
+        )
+    return _build(vertices, faces, source, scale, max_vertices, tuple(notes))
+
+
+def from_arrays(
+    vertices: Any,
+    faces: Any,
+    source: str = "<arrays>",
+    units: str = "mm",
+    max_vertices: int = DEFAULT_MAX_VERTICES,
+) -> SurfaceMesh:
+    """Clean and check a mesh given as arrays.
+
+    vertices : (n, 3) float, in ``units``
+    faces : (m, 3) int, indices into vertices (0-based)
+    source : a name for messages and the report
+    units, max_vertices : as for :func:`load_mesh`
+    """
+    scale = _unit_scale(units)
+    _check_max_vertices(max_vertices)
+    return _build(vertices, faces, source, scale, max_vertices, ())
+
+
+# --------------------------------------------------------------------------------------------
+# parameters and reading
+
+
+def _unit_scale(units: str) -> float:
+    """The factor from ``units`` to mm; ParameterError for an unknown unit."""
+    if not isinstance(units, str) or units not in UNIT_SCALE:
+        raise ParameterError(
+            f"units={units!r} is not a known unit; use one of {', '.join(map(repr, UNIT_SCALE))}"
+        )
+    return UNIT_SCALE[units]
+
+
+def _check_max_vertices(max_vertices: int) -> None:
+    if isinstance(max_vertices, bool) or not isinstance(max_vertices, (int, np.integer)) \
+            or max_vertices <= 0:
+        raise ParameterError(
+            f"max_vertices={max_vertices!r} must be a positive integer "
+            f"(default {DEFAULT_MAX_VERTICES:,})"
+        )
+
+
+def _read(path: Path, suffix: str) -> tuple[np.ndarray, np.ndarray, str | None]:
+    """Read a file through trimesh: (vertices (n, 3), faces (m, 3), declared units or None)."""
+    import trimesh
+
+    source = str(path)
+    kind = suffix[1:].upper()
+    options: dict[str, Any] = {"maintain_order": True} if suffix == ".obj" else {}
+    try:
+        with warnings.catch_warnings():
+            # trimesh's OBJ reader warns on vertices no face uses; those are counted later
+            warnings.simplefilter("ignore", RuntimeWarning)
+            loaded = trimesh.load(str(path), file_type=suffix[1:], process=False, **options)
+    except ImportError as exc:
+        raise MeshError(
+            f"{source}: reading {kind} files needs the Python package {exc.name or 'lxml'!r} "
+            f"(pip install {exc.name or 'lxml'})"
+        ) from exc
+    except Exception as exc:  # trimesh raises anything from KeyError to zipfile errors
+        raise MeshError(
+            f"{source}: could not read the file as {kind} ({type(exc).__name__}: {exc}); "
+            f"the file may be damaged or not really {kind}: open it in MeshLab and export it again"
+        ) from exc
+
+    declared = None
+    units = getattr(loaded, "units", None)
+    if isinstance(units, str):
+        declared = _DECLARED_UNITS.get(units.strip().lower())
+
+    if isinstance(loaded, trimesh.Scene):
+        parts = loaded.dump()
+    else:
+        parts = [loaded]
+    meshes = [p for p in parts if isinstance(p, trimesh.Trimesh) and len(p.faces)]
+    if not meshes:
+        # a point cloud, or nothing at all: let the common checks word the error
+        points = [np.asarray(p.vertices, dtype=np.float64).reshape(-1, 3)
+                  for p in parts if getattr(p, "vertices", None) is not None]
+        vertices = np.concatenate(points) if points else np.zeros((0, 3))
+        return vertices, np.zeros((0, 3), dtype=np.int64), declared
+    vertices, faces, offset = [], [], 0
+    for mesh in meshes:
+        vertices.append(np.asarray(mesh.vertices, dtype=np.float64))
+        faces.append(np.asarray(mesh.faces, dtype=np.int64) + offset)
+        offset += len(mesh.vertices)
+    return np.concatenate(vertices), np.concatenate(faces), declared
+
+
+# --------------------------------------------------------------------------------------------
+# the pipeline
+
+
+def _build(
+    vertices_in: Any,
+    faces_in: Any,
+    source: str,
+    scale: float,
+    max_vertices: int,
+    notes: tuple[str, ...],
+) -> SurfaceMesh:
+    """Run the whole intake pipeline (see the module doc) and assemble the SurfaceMesh."""
+    vertices, faces = _as_arrays(vertices_in, faces_in, source)
+    n_in, m_in = len(vertices), len(faces)
+    vertices = vertices * scale
+    _check_finite(vertices, source)
+    _check_indices(faces, n_in, source)
+
+    lo, hi = vertices.min(axis=0), vertices.max(axis=0)
+    diagonal = float(np.linalg.norm(hi - lo))
+
+    keep, remap = _merge_vertices(vertices, MERGE_TOLERANCE * diagonal)
+    merged = n_in - len(keep)
+    faces = remap[faces]
+    vertices = vertices[keep]
+
+    faces, degenerate = _drop_degenerate(vertices, faces, AREA_TOLERANCE * diagonal**2)
+    faces, duplicates = _drop_duplicates(faces)
+    if len(faces) == 0:
+        raise MeshError(
+            f"{source}: no faces left after removing {degenerate} degenerate and {duplicates} "
+            f"duplicate faces (every face has zero area); check the file and the units"
+        )
+
+    used = np.zeros(len(vertices), dtype=bool)
+    used[faces] = True
+    unreferenced = int(len(vertices) - used.sum())
+    new_index = np.cumsum(used) - 1
+    faces = new_index[faces]
+    vertices = np.ascontiguousarray(vertices[used])
+    source_index = keep[used]
+
+    if len(vertices) > max_vertices:
+        raise MeshError(
+            f"{source}: the mesh has {len(vertices):,} vertices, more than "
+            f"max_vertices={max_vertices:,}. Decimate it first (e.g. MeshLab: Filters > "
+            f"Remeshing, Simplification and Reconstruction > Simplification: Quadric Edge "
+            f"Collapse Decimation) or raise max_vertices."
+        )
+
+    topo = _Topology(vertices, faces, source)
+    topo.check_manifold_edges()
+    topo.check_manifold_vertices()
+    faces, flipped, labels, n_components = topo.orient()
+    loops, boundary_edges = topo.boundary()
+
+    genus = None
+    if n_components == 1 and boundary_edges == 0:
+        euler = len(vertices) - topo.n_edges + len(faces)
+        genus = (2 - euler) // 2
+
+    notes = list(notes)
+    if loops:
+        notes.append(f"{loops} open boundar{'y' if loops == 1 else 'ies'} (holes), "
+                     f"{boundary_edges} boundary edges: the surface is not closed")
+    if n_components > 1:
+        sizes = np.bincount(labels)
+        notes.append(f"{n_components} separate pieces (connected components); the smallest "
+                     f"has {sizes.min()} faces")
+    if merged:
+        notes.append(f"{merged} duplicate vertices merged (texture/normal seams or per-facet "
+                     f"vertices)")
+    if degenerate:
+        notes.append(f"{degenerate} degenerate faces removed (repeated vertex or zero area)")
+    if duplicates:
+        notes.append(f"{duplicates} duplicate faces removed")
+    if unreferenced:
+        notes.append(f"{unreferenced} vertices used by no face removed")
+    if flipped:
+        notes.append(f"{flipped} faces flipped so that all faces are wound consistently"
+                     f"{' (outwards)' if boundary_edges == 0 else ''}")
+
+    report = MeshReport(
+        source=source,
+        vertices_in=n_in,
+        faces_in=m_in,
+        vertices=len(vertices),
+        faces=len(faces),
+        merged_vertices=merged,
+        degenerate_faces_removed=degenerate,
+        duplicate_faces_removed=duplicates,
+        unreferenced_vertices_removed=unreferenced,
+        boundary_loops=loops,
+        components=n_components,
+        genus=genus,
+        scale=float(scale),
+        warnings=tuple(notes),
+        flipped_faces=flipped,
+    )
+    return SurfaceMesh(vertices=vertices, faces=faces, report=report, source_index=source_index)
+
+
+def _as_arrays(vertices: Any, faces: Any, source: str) -> tuple[np.ndarray, np.ndarray]:
+    """Coerce to (n, 3) float64 and (m, 3) int64; MeshError for wrong shapes or empties."""
+    try:
+        v = np.asarray(vertices, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise MeshError(f"{source}: vertices are not numbers ({exc})") from exc
+    if v.size == 0:
+        raise MeshError(f"{source}: the mesh has no vertices; the file is empty or holds no "
+                        f"geometry Tessera can read: export the mesh again")
+    if v.ndim != 2 or v.shape[1] != 3:
+        raise MeshError(f"{source}: vertices must be an (n, 3) array of x, y, z; got shape {v.shape}")
+    f = np.asarray(faces)
+    if f.size == 0:
+        raise MeshError(
+            f"{source}: the mesh has {len(v)} vertices but no faces (a point cloud?); Tessera "
+            f"needs a triangle surface: reconstruct one first (e.g. MeshLab: Filters > Remeshing, "
+            f"Simplification and Reconstruction > Surface Reconstruction: Screened Poisson)"
+        )
+    if f.ndim != 2 or f.shape[1] != 3:
+        raise MeshError(f"{source}: faces must be an (m, 3) array of triangles; got shape "
+                        f"{f.shape}: triangulate the mesh first")
+    if not np.issubdtype(f.dtype, np.integer):
+        try:
+            as_float = f.astype(np.float64)
+        except (TypeError, ValueError) as exc:
+            raise MeshError(f"{source}: face indices are not numbers ({exc})") from exc
+        if not np.all(np.isfinite(as_float)) or np.any(as_float != np.round(as_float)):
+            raise MeshError(f"{source}: face indices must be whole numbers")
+        f = as_float
+    return v, f.astype(np.int64)
+
+
+def _check_finite(vertices: np.ndarray, source: str) -> None:
+    bad = ~np.isfinite(vertices).all(axis=1)
+    if bad.any():
+        first = int(np.flatnonzero(bad)[0])
+        raise MeshError(
+            f"{source}: {int(bad.sum())} vertices have NaN or infinite coordinates (first: vertex "
+            f"{first}, 0-based, {vertices[first].tolist()}); remove or fix them in the program "
+            f"that wrote the mesh and export it again"
+        )
+
+
+def _check_indices(faces: np.ndarray, n: int, source: str) -> None:
+    bad = ((faces < 0) | (faces >= n)).any(axis=1)
+    if bad.any():
+        first = int(np.flatnonzero(bad)[0])
+        raise MeshError(
+            f"{source}: {int(bad.sum())} faces use vertex indices out of range (first: face "
+            f"{first}, 0-based, with indices {faces[first].tolist()}; valid indices are 0 to "
+            f"{n - 1}); the file is damaged: export the mesh again"
+        )
+
+
+def _merge_vertices(vertices: np.ndarray, tol: float) -> tuple[np.ndarray, np.ndarray]:
+    """Merge coincident vertices, keeping the lowest input index of each group.
+
+    vertices : (n, 3) float64, mm
+    tol : mm; vertices this close are merged (exact duplicates always are)
+    returns keep (k,) int64, increasing input indices kept; remap (n,) int64, input index to
+    position in ``keep``
+    """
+    n = len(vertices)
+    v = vertices + 0.0  # turns -0.0 into 0.0 so that the comparison is exact
+    order = np.lexsort((v[:, 2], v[:, 1], v[:, 0]))  # stable: equal rows keep index order
+    sorted_v = v[order]
+    starts = np.ones(n, dtype=bool)
+    starts[1:] = np.any(sorted_v[1:] != sorted_v[:-1], axis=1)
+    group = np.empty(n, dtype=np.int64)
+    group[order] = np.cumsum(starts) - 1
+    representative = order[starts]  # lowest input index of each exact group
+
+    if tol > 0 and len(representative) > 1:
+        pairs = cKDTree(v[representative]).query_pairs(r=tol, output_type="ndarray")
+        if len(pairs):
+            g = len(representative)
+            graph = sparse.coo_matrix(
+                (np.ones(len(pairs), dtype=np.int8), (pairs[:, 0], pairs[:, 1])), shape=(g, g))
+            _, label = csgraph.connected_components(graph, directed=False)
+            lowest = np.full(label.max() + 1, n, dtype=np.int64)
+            np.minimum.at(lowest, label, representative)
+            representative = lowest[label]
+            representative_of = representative[group]
+            keep = np.unique(representative_of)
+            return keep, np.searchsorted(keep, representative_of)
+
+    representative_of = representative[group]
+    keep = np.sort(representative)
+    return keep, np.searchsorted(keep, representative_of)
+
+
+def _drop_degenerate(vertices: np.ndarray, faces: np.ndarray, min_area: float
+                     ) -> tuple[np.ndarray, int]:
+    """Remove faces with a repeated vertex or an area below ``min_area`` (mm^2)."""
+    a, b, c = faces.T
+    repeated = (a == b) | (b == c) | (a == c)
+    area = 0.5 * np.linalg.norm(
+        np.cross(vertices[b] - vertices[a], vertices[c] - vertices[a]), axis=1)
+    bad = repeated | (area < min_area)
+    return faces[~bad], int(bad.sum())
+
+
+def _drop_duplicates(faces: np.ndarray) -> tuple[np.ndarray, int]:
+    """Remove faces with the same vertex set as an earlier face (any order or winding)."""
+    key = np.sort(faces, axis=1)
+    order = np.lexsort((key[:, 2], key[:, 1], key[:, 0]))  # stable: equal rows keep face order
+    sorted_key = key[order]
+    starts = np.ones(len(faces), dtype=bool)
+    starts[1:] = np.any(sorted_key[1:] != sorted_key[:-1], axis=1)
+    first = np.sort(order[starts])
+    return faces[first], int(len(faces) - len(first))
+
+
+class _Topology:
+    """Edge structure of a triangle mesh, for the manifold and orientation checks.
+
+    vertices : (n, 3) float64, mm; faces : (m, 3) int64, no degenerate or duplicate faces.
+    Half-edge ``h = 3 * face + k`` runs from ``faces[face, k]`` to ``faces[face, (k + 1) % 3]``;
+    corner ``3 * face + k`` is vertex ``faces[face, k]`` in that face.
+    """
+
+    def __init__(self, vertices: np.ndarray, faces: np.ndarray, source: str) -> None:
+        self.vertices, self.faces, self.source = vertices, faces, source
+        n = len(vertices)
+        self.tail = faces.ravel()
+        self.head = np.roll(faces, -1, axis=1).ravel()
+        lo = np.minimum(self.tail, self.head)
+        hi = np.maximum(self.tail, self.head)
+        keys = lo * n + hi
+        self._by_edge = np.argsort(keys, kind="stable")  # half-edges grouped by edge
+        sorted_keys = keys[self._by_edge]
+        starts = np.ones(len(keys), dtype=bool)
+        starts[1:] = sorted_keys[1:] != sorted_keys[:-1]
+        self._start = np.flatnonzero(starts)  # position of each edge's first half-edge
+        self.edge_of = np.empty(len(keys), dtype=np.int64)  # edge of each half-edge
+        self.edge_of[self._by_edge] = np.cumsum(starts) - 1
+        self.uses = np.diff(np.append(self._start, len(keys)))  # faces using each edge
+        unique_keys = sorted_keys[self._start]
+        self.edge_vertices = np.stack([unique_keys // n, unique_keys % n], axis=1)
+        self.n_edges = len(unique_keys)
+
+    def _where(self, vertex: int) -> str:
+        x, y, z = self.vertices[vertex]
+        return f"({x:.6g}, {y:.6g}, {z:.6g}) mm"
+
+    def check_manifold_edges(self) -> None:
+        bad = np.flatnonzero(self.uses > 2)
+        if len(bad):
+            first = bad[0]
+            a, b = self.edge_vertices[first]
+            raise MeshError(
+                f"{self.source}: {len(bad)} non-manifold edges (shared by more than two faces); "
+                f"the first, used by {self.uses[first]} faces, runs from {self._where(a)} to "
+                f"{self._where(b)}. Repair them first (e.g. {_MESHLAB}Repair non Manifold "
+                f"Edges) and load the mesh again."
+            )
+
+    def _interior_pairs(self) -> tuple[np.ndarray, np.ndarray]:
+        """(h1, h2): the two half-edges of every edge used by exactly two faces."""
+        inner = self._start[self.uses == 2]
+        return self._by_edge[inner], self._by_edge[inner + 1]
+
+    @staticmethod
+    def _head_corner(h: np.ndarray) -> np.ndarray:
+        """Corner at the head of half-edges ``h``: the next corner of the same face."""
+        return h - h % 3 + (h % 3 + 1) % 3
+
+    def check_manifold_vertices(self) -> None:
+        """Each vertex's faces must form one fan: corners joined across shared edges."""
+        h1, h2 = self._interior_pairs()
+        same = self.tail[h1] == self.tail[h2]  # same direction: faces wound against each other
+        at_tail = np.where(same, h2, self._head_corner(h2))
+        at_head = np.where(same, self._head_corner(h2), h2)
+        rows = np.concatenate([h1, self._head_corner(h1)])
+        cols = np.concatenate([at_tail, at_head])
+        corners = len(self.tail)
+        graph = sparse.coo_matrix((np.ones(len(rows), dtype=np.int8), (rows, cols)),
+                                  shape=(corners, corners))
+        _, fan = csgraph.connected_components(graph, directed=False)
+        n = len(self.vertices)
+        fans = np.bincount(np.unique(self.tail * corners + fan) // corners, minlength=n)
+        bad = np.flatnonzero(fans > 1)
+        if len(bad):
+            raise MeshError(
+                f"{self.source}: {len(bad)} non-manifold vertices (where separate parts of the "
+                f"surface touch at a single point); the first is at {self._where(bad[0])}, "
+                f"joining {fans[bad[0]]} separate fans of faces. Repair them first (e.g. "
+                f"{_MESHLAB}Repair non Manifold Vertices, or split them) and load the mesh again."
+            )
+
+    def orient(self) -> tuple[np.ndarray, int, np.ndarray, int]:
+        """Wind all faces consistently; closed pieces outwards, open ones as most faces were.
+
+        returns faces (m, 3) int64, number flipped, component label per face (m,), components
+        """
+        m = len(self.faces)
+        h1, h2 = self._interior_pairs()
+        f1, f2 = h1 // 3, h2 // 3
+        against = (self.tail[h1] == self.tail[h2]).astype(np.int8)  # 1: must differ in flip
+        graph = sparse.coo_matrix((np.ones(len(f1), dtype=np.int8), (f1, f2)), shape=(m, m))
+        n_components, label = csgraph.connected_components(graph, directed=False)
+
+        # BFS forest from a virtual root m joined to the lowest face of each piece
+        roots = np.full(n_components, m, dtype=np.int64)
+        np.minimum.at(roots, label, np.arange(m))
+        rows = np.concatenate([f1, np.full(n_components, m)])
+        cols = np.concatenate([f2, roots])
+        forest = sparse.coo_matrix((np.ones(len(rows), dtype=np.int8), (rows, cols)),
+                                   shape=(m + 1, m + 1)).tocsr()
+        _, parent = csgraph.breadth_first_order(forest, m, directed=False,
+                                                return_predecessors=True)
+        parent[m] = m
+        # parity of the tree edge to the parent, looked up by face-pair key
+        lo, hi = np.minimum(f1, f2), np.maximum(f1, f2)
+        pair_keys = lo * (m + 1) + hi
+        order = np.argsort(pair_keys)
+        child = np.arange(m)
+        up = parent[:m]
+        wanted = np.minimum(child, up) * (m + 1) + np.maximum(child, up)
+        flip = np.zeros(m + 1, dtype=np.int8)
+        if len(order):
+            found = np.searchsorted(pair_keys, wanted, sorter=order)
+            found = order[np.minimum(found, len(order) - 1)]
+            flip[:m] = np.where(up == m, 0, against[found])
+        # pointer jumping: flip[f] becomes the parity of the whole path from f to the root
+        step = parent.copy()
+        while np.any(step != m):
+            flip = flip ^ flip[step]
+            step = step[step]
+        flip = flip[:m]
+
+        clash = np.flatnonzero((flip[f1] ^ flip[f2]) != against)
+        if len(clash):
+            a, b = self.edge_vertices[self.edge_of[h1[clash[0]]]]
+            raise MeshError(
+                f"{self.source}: the surface is non-orientable (like a Moebius strip): its faces "
+                f"cannot all be wound the same way; {len(clash)} edges disagree, the first runs "
+                f"from {self._where(a)} to {self._where(b)}. Cut the surface open there or "
+                f"rebuild it as a two-sided (closed) surface."
+            )
+
+        faces = self.faces.copy()
+        faces[flip == 1] = faces[flip == 1][:, [0, 2, 1]]
+        # choose the overall winding of each piece
+        open_piece = np.zeros(n_components, dtype=bool)
+        open_piece[label[np.flatnonzero(self.uses[self.edge_of] == 1) // 3]] = True
+        v = self.vertices
+        volume = np.einsum("ij,ij->i", v[faces[:, 0]],
+                           np.cross(v[faces[:, 1]], v[faces[:, 2]])) / 6.0
+        volume = np.bincount(label, weights=volume, minlength=n_components)
+        flipped_share = np.bincount(label, weights=flip, minlength=n_components)
+        size = np.bincount(label, minlength=n_components)
+        turn = np.where(open_piece, flipped_share > size / 2, volume < 0)
+        turn_face = turn[label]
+        faces[turn_face] = faces[turn_face][:, [0, 2, 1]]
+        flipped = int(np.count_nonzero(flip.astype(bool) ^ turn_face))
+        return faces, flipped, label, int(n_components)
+
+    def boundary(self) -> tuple[int, int]:
+        """(number of boundary loops, number of boundary edges)."""
+        edges = self.edge_vertices[self.uses == 1]
+        if len(edges) == 0:
+            return 0, 0
+        ids, local = np.unique(edges, return_inverse=True)
+        local = local.reshape(-1, 2)
+        k = len(ids)
+        graph = sparse.coo_matrix((np.ones(len(local), dtype=np.int8),
+                                   (local[:, 0], local[:, 1])), shape=(k, k))
+        loops, _ = csgraph.connected_components(graph, directed=False)
+        return int(loops), int(len(edges))

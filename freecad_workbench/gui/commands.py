@@ -1,0 +1,58 @@
+"""GUI commands of the Tessera workbench (GUI-only module).
+
+Each command is a small class with ``GetResources``/``Activated``/``IsActive``; the actual work
+belongs in headless functions (``freecad_workbench.api``, ``core``) so that macros and
+``freecadcmd`` can do everything a button does. :func:`register` adds them to FreeCADGui once;
+``InitGui.py`` calls it from the workbench's ``Initialize`` and places :data:`TOOLBAR` and
+:data:`MENU` in the workbench.
+"""
+
+from __future__ import annotations
+
+from typing import Dict, List
+
+import FreeCAD
+import FreeCADGui
+
+from freecad_workbench import about_text, paths
+
+
+class AboutCommand:
+    """Show Tessera's version and which compute backends are available here."""
+
+    def GetResources(self) -> Dict[str, str]:
+        return {
+            "Pixmap": paths.ICON_PATH,
+            "MenuText": "About Tessera",
+            "ToolTip": "Show Tessera's version and which compute backends (numpy, OpenCL) "
+                       "are available",
+        }
+
+    def IsActive(self) -> bool:
+        return True
+
+    def Activated(self) -> None:
+        text = about_text()
+        FreeCAD.Console.PrintMessage(text + "\n")
+        from PySide import QtGui  # FreeCAD's Qt shim; QtGui also carries the widgets
+
+        QtGui.QMessageBox.information(FreeCADGui.getMainWindow(), "About Tessera", text)
+
+
+#: Command name -> command class. Names are public API (macros, toolbars): never rename one.
+COMMANDS: Dict[str, type] = {
+    "Tessera_About": AboutCommand,
+}
+
+#: Commands shown in the workbench toolbar and menu, in order (``"Separator"`` allowed).
+TOOLBAR: List[str] = ["Tessera_About"]
+MENU: List[str] = ["Tessera_About"]
+
+
+def register() -> List[str]:
+    """Add every command in :data:`COMMANDS` to FreeCADGui (idempotent); return their names."""
+    known = set(FreeCADGui.listCommands())
+    for name, cls in COMMANDS.items():
+        if name not in known:
+            FreeCADGui.addCommand(name, cls())
+    return list(COMMANDS)
