@@ -59,8 +59,14 @@ class NumpyBackend:
     def to_native(self, state: FieldState) -> FieldState:
         return state.astype(np.float64)
 
-    def step(self, problem: GrowthProblem, st: FieldState, n_cells: int, movable: np.ndarray | None) -> StepStats:
-        """One explicit step, in place. Returns how many vertices moved and the largest change."""
+    def step(self, problem: GrowthProblem, st: FieldState, n_cells: int, movable: np.ndarray | None,
+             frozen_cells: np.ndarray | None = None) -> StepStats:
+        """One step, in place. Returns how many vertices moved and the largest change.
+
+        frozen_cells : (n_cells,) bool or None; those cells' values never change (active-area
+            editing holds the cells outside the area this way), base and the other cells share
+            what is left at each vertex.
+        """
         p = problem.params
         w_self, stencil = self._operators(problem)
         n, K = st.ids.shape
@@ -82,42 +88,59 @@ class NumpyBackend:
         r, c, g = G.row[keep].astype(np.int64), G.col[keep].astype(np.int64), G.data[keep]
         v = A[r]
         phi = (st.vals[v] * (st.ids[v] == c[:, None])).sum(axis=1)
+        fr = np.zeros(len(c), dtype=bool) if frozen_cells is None else frozen_cells[c]
+        if fr.any():  # a frozen cell absent at the vertex cannot enter it
+            live = ~fr | (phi > 0)
+            r, c, g, v, phi, fr = r[live], c[live], g[live], v[live], phi[live], fr[live]
         sigma = g - phi
-        lap_phi = (problem.degree[v] * phi - sigma) / problem.mass[v]
+        free = ~fr
 
         bA = base[A]
         sigma_b = problem.weights[A] @ base
         n_local = np.bincount(r, minlength=a).astype(np.float64)
-        kappa = (p.mu / (n_local + 1.0)) * 0.5 * p.gradient**2 / problem.mass[A]
+        n_free = np.bincount(r, weights=free, minlength=a)
+        frozen_share = np.bincount(r, weights=np.where(fr, phi, 0.0), minlength=a)
+        rate_scale = p.mu / (n_local + 1.0)
+        kappa = rate_scale * 0.5 * p.gradient**2 / problem.mass[A]
         coupling = problem.dt * kappa * problem.degree[A]
         b = bA[r]
         explicit = phi + problem.dt * (
-            (p.mu / (n_local[r] + 1.0)) * (p.penalty * (phi - b) + p.contact * np.sqrt(phi * b))
+            rate_scale[r] * (p.penalty * (phi - b) + p.contact * np.sqrt(phi * b))
             + kappa[r] * (sigma - sigma_b[r])
         )
-        total_new = (np.bincount(r, weights=explicit, minlength=a) + n_local * coupling) / (
-            1.0 + coupling * (1.0 + n_local))
-        new_b = 1.0 - total_new
-        new_phi = (explicit + coupling[r] * new_b[r]) / (1.0 + coupling[r])
-        new_phi = np.clip(new_phi, 0.0, 1.0)
-        new_phi[new_phi < p.drop_below] = 0.0
+        room = 1.0 - frozen_share
+        total_free = (np.bincount(r, weights=np.where(free, explicit, 0.0), minlength=a) + n_free * coupling * room) / (
+            1.0 + coupling * (1.0 + n_free))
+        new_b = room - total_free
+        new_phi = np.where(free, (explicit + coupling[r] * new_b[r]) / (1.0 + coupling[r]), phi)
+        new_phi = np.where(free, np.clip(new_phi, 0.0, 1.0), phi)
+        new_phi[free & (new_phi < p.drop_below)] = 0.0
         new_b = np.clip(new_b, 0.0, 1.0)
         new_b[new_b < p.drop_below] = 0.0
         change = max(float(np.abs(new_phi - phi).max(initial=0.0)), float(np.abs(new_b - bA).max()))
 
-        order = np.lexsort((c, -new_phi, r))
-        r_s, c_s, phi_s = r[order], c[order], new_phi[order]
+        # keep frozen cells, then the largest others, K in all; slots sorted by value
+        order = np.lexsort((c, -new_phi, free, r))
+        r_s = r[order]
         row_start = np.searchsorted(r_s, np.arange(a))
         rank = np.arange(len(r_s)) - row_start[r_s]
-        sel = (rank < K) & (phi_s > 0)
+        sel = order[(rank < K) & (new_phi[order] > 0)]
+        sel = sel[np.lexsort((c[sel], -new_phi[sel], r[sel]))]
+        r_k = r[sel]
+        slot = np.arange(len(sel)) - np.searchsorted(r_k, np.arange(a))[r_k]
         ids_A = np.full((a, K), -1, dtype=np.int32)
         vals_A = np.zeros((a, K), dtype=np.float64)
-        ids_A[r_s[sel], rank[sel]] = c_s[sel]
-        vals_A[r_s[sel], rank[sel]] = phi_s[sel]
-        total = new_b + vals_A.sum(axis=1)
-        empty = total <= 0
-        new_b[empty], total[empty] = 1.0, 1.0
+        ids_A[r_k, slot] = c[sel]
+        vals_A[r_k, slot] = new_phi[sel]
+        fixed = np.bincount(r_k, weights=np.where(fr[sel], new_phi[sel], 0.0), minlength=a)
+        movable_total = new_b + np.bincount(r_k, weights=np.where(fr[sel], 0.0, new_phi[sel]), minlength=a)
+        target = 1.0 - fixed
+        empty = movable_total <= 0
+        new_b[empty], movable_total[empty] = target[empty], 1.0
+        scale = np.where(empty, 1.0, target / np.where(empty, 1.0, movable_total))
+        is_free_slot = np.ones((a, K), dtype=bool)
+        is_free_slot[r_k, slot] = ~fr[sel]
         st.ids[A] = ids_A
-        st.vals[A] = vals_A / total[:, None]
-        st.base[A] = new_b / total
+        st.vals[A] = np.where(is_free_slot, vals_A * scale[:, None], vals_A)
+        st.base[A] = new_b * scale
         return StepStats(a, change)

@@ -118,6 +118,7 @@ class OpenCLBackend:
         pins: Pins,
         movable: np.ndarray | None = None,
         progress: ProgressFn | None = None,
+        frozen_cells: np.ndarray | None = None,
     ) -> GrowthRun:
         cl, mf = self._cl, self._cl.mem_flags
         p = problem.params
@@ -129,6 +130,10 @@ class OpenCLBackend:
         pinned = np.full(n, -1, dtype=np.int32)
         pinned[pins.vertices] = pins.cells
         mov = np.ones(n, dtype=np.uint8) if movable is None else movable.astype(np.uint8)
+        n_cells = max(pins.n_cells, int(st.ids.max()) + 1, 1)
+        frozen = np.zeros(n_cells, dtype=np.uint8)
+        if frozen_cells is not None:
+            frozen[: len(frozen_cells)] = np.asarray(frozen_cells, dtype=np.uint8)[:n_cells]
 
         def buf(a):
             return cl.Buffer(self.ctx, mf.READ_WRITE | mf.COPY_HOST_PTR, hostbuf=np.ascontiguousarray(a))
@@ -136,9 +141,10 @@ class OpenCLBackend:
         ids, vals, base = buf(st.ids), buf(st.vals), buf(st.base)
         scratch = (buf(st.ids), buf(st.vals), buf(st.base))
         changed = buf(np.zeros(n, dtype=np.uint8))
-        pin_buf, mov_buf = buf(pinned), buf(mov)
+        pin_buf, mov_buf, frozen_buf = buf(pinned), buf(mov), buf(frozen)
         stamp = buf(np.full(n, -1, dtype=np.int32))
-        lists = [buf(np.arange(n, dtype=np.int32)), buf(np.zeros(n, dtype=np.int32))]
+        first = np.arange(n, dtype=np.int32) if movable is None else np.flatnonzero(movable).astype(np.int32)
+        lists = [buf(np.r_[first, np.zeros(n - len(first), np.int32)]), buf(np.zeros(n, dtype=np.int32))]
         next_count = np.zeros(1, dtype=np.int32)
         count_buf = buf(next_count)
         flags = np.zeros(3, dtype=np.int32)
@@ -148,7 +154,7 @@ class OpenCLBackend:
         scalars = [real(problem.dt), real(p.mu), real(p.penalty), real(0.5 * p.gradient**2), real(p.contact),
                    real(p.drop_below), real(p.change_tol), real(p.base_tol)]
         t0 = time.perf_counter()
-        steps, count, cur, converged = 0, n, 0, False
+        steps, count, cur, converged = 0, len(first), 0, False
         while steps < p.max_steps:
             if count == 0:
                 converged = True
@@ -159,7 +165,7 @@ class OpenCLBackend:
             size = ((count + 63) // 64) * 64
             grow_step(self.queue, (size,), (64,), np.int32(count), lists[cur], b["indptr"], b["indices"],
                       b["weights"], b["degree"], b["mass"], ids, vals, base, *scratch, changed, pin_buf, mov_buf,
-                      *scalars, flags_buf)
+                      frozen_buf, *scalars, flags_buf)
             cl.enqueue_fill_buffer(self.queue, count_buf, np.int32(0), 0, 4)
             commit(self.queue, (size,), (64,), np.int32(count), lists[cur], b["indptr"], b["indices"], *scratch,
                    changed, ids, vals, base, stamp, np.int32(steps), lists[1 - cur], count_buf)

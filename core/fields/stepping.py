@@ -42,7 +42,8 @@ class FieldBackend(Protocol):
 
     def to_native(self, state: FieldState) -> FieldState: ...
 
-    def step(self, problem: GrowthProblem, st: FieldState, n_cells: int, movable: np.ndarray | None) -> StepStats: ...
+    def step(self, problem: GrowthProblem, st: FieldState, n_cells: int, movable: np.ndarray | None,
+             frozen_cells: np.ndarray | None = None) -> StepStats: ...
 
 
 def grow_fields(
@@ -52,24 +53,29 @@ def grow_fields(
     pins: Pins,
     movable: np.ndarray | None = None,
     progress: ProgressFn | None = None,
+    frozen_cells: np.ndarray | None = None,
 ) -> GrowthRun:
     """Grow ``state`` (not modified) to equilibrium on ``backend``; seeds pinned at 1.
 
     movable : (n,) bool or None; vertices outside it keep their values (active-area editing).
+    frozen_cells : (c,) bool or None, indexed by cell id; those cells keep their values
+        everywhere while the others and the base share the rest of each vertex.
     Converged when nothing can move (no vertex sees both a cell and the base), or when the
     base layer is below ``base_tol`` everywhere and no value changes by ``change_tol``.
     """
     p = problem.params
     if hasattr(backend, "grow"):
-        return backend.grow(problem, state, pins, movable, progress)
+        return backend.grow(problem, state, pins, movable, progress, frozen_cells)
     st = backend.to_native(state)
     st.pin(pins)
-    n_cells = pins.n_cells
+    n_cells = max(pins.n_cells, int(st.ids.max()) + 1, 0 if frozen_cells is None else len(frozen_cells))
+    if frozen_cells is not None and len(frozen_cells) < n_cells:
+        frozen_cells = np.r_[frozen_cells, np.zeros(n_cells - len(frozen_cells), dtype=bool)]
     t0 = time.perf_counter()
     steps = 0
     converged = False
     while steps < p.max_steps:
-        stats = backend.step(problem, st, n_cells, movable)
+        stats = backend.step(problem, st, n_cells, movable, frozen_cells)
         if stats.active == 0:
             converged = True
             break

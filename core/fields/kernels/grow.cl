@@ -28,7 +28,7 @@ __kernel void grow_step(
     __global const int* ids, __global const real* vals, __global const real* base,
     __global int* ids_new, __global real* vals_new, __global real* base_new,
     __global uchar* changed,
-    __global const int* pinned, __global const uchar* movable,
+    __global const int* pinned, __global const uchar* movable, __global const uchar* frozen,
     const real dt, const real mu, const real penalty, const real half_a2, const real contact,
     const real drop, const real change_tol, const real base_tol,
     __global int* flags)   // [0] some vertex moved, [1] a change > change_tol, [2] base > base_tol
@@ -54,11 +54,12 @@ __kernel void grow_step(
 
     int cid[MAXC];
     real cphi[MAXC], csig[MAXC];
+    uchar cfix[MAXC];
     int nc = 0;
     for (int s = 0; s < K; ++s) {
         const int c = ids[v * K + s];
         if (c < 0) break;
-        cid[nc] = c; cphi[nc] = vals[v * K + s]; csig[nc] = (real)0; ++nc;
+        cid[nc] = c; cphi[nc] = vals[v * K + s]; csig[nc] = (real)0; cfix[nc] = frozen[c]; ++nc;
     }
     real sb = (real)0;
     for (int e = start; e < end; ++e) {
@@ -71,32 +72,38 @@ __kernel void grow_step(
             int j = 0;
             while (j < nc && cid[j] != c) ++j;
             if (j == nc) {
-                if (nc == MAXC) continue;
-                cid[nc] = c; cphi[nc] = (real)0; csig[nc] = (real)0; ++nc;
+                if (nc == MAXC || frozen[c]) continue;  // a frozen cell cannot enter a vertex
+                cid[nc] = c; cphi[nc] = (real)0; csig[nc] = (real)0; cfix[nc] = 0; ++nc;
             }
             csig[j] += w * vals[u * K + s];
         }
     }
 
     // explicit terms, then each vertex's own Laplacian term implicitly with the partition of
-    // unity (closed form; see numpy_backend.py)
+    // unity (closed form; see numpy_backend.py). Frozen cells keep their share.
     const real dv = degree[v];
     const real rate_scale = mu / (real)(nc + 1);
     const real kappa = rate_scale * half_a2 / mass[v];
     const real coupling = dt * kappa * dv;
-    real sum_explicit = (real)0;
+    real sum_explicit = (real)0, frozen_share = (real)0;
+    int n_free = 0;
     for (int j = 0; j < nc; ++j) {
         const real phi = cphi[j];
+        if (cfix[j]) { frozen_share += phi; continue; }
         const real ex = phi + dt * (rate_scale * (penalty * (phi - bv) + contact * sqrt(phi * bv))
                                     + kappa * (csig[j] - sb));
         csig[j] = ex;
         sum_explicit += ex;
+        ++n_free;
     }
-    const real total_new = (sum_explicit + (real)nc * coupling) / ((real)1 + coupling * (real)(1 + nc));
-    real nb = clamp((real)1 - total_new, (real)0, (real)1);
+    const real room = (real)1 - frozen_share;
+    const real total_free = (sum_explicit + (real)n_free * coupling * room)
+                            / ((real)1 + coupling * (real)(1 + n_free));
+    const real nb_raw = room - total_free;
+    real nb = clamp(nb_raw, (real)0, (real)1);
     real change = fabs(nb - bv);
-    const real nb_raw = (real)1 - total_new;
     for (int j = 0; j < nc; ++j) {
+        if (cfix[j]) continue;
         real np = clamp((csig[j] + coupling * nb_raw) / ((real)1 + coupling), (real)0, (real)1);
         if (np < drop) np = (real)0;
         change = fmax(change, fabs(np - cphi[j]));
@@ -104,35 +111,52 @@ __kernel void grow_step(
     }
     if (nb < drop) nb = (real)0;
 
-    // insertion sort by value descending, ties by cell id ascending
+    // keep frozen cells, then the largest others, K in all: sort by (frozen first, value
+    // descending, cell ascending), cut at K, then sort the kept ones by (value, cell)
     for (int a = 1; a < nc; ++a) {
         const int ca = cid[a];
         const real pa = cphi[a];
+        const uchar fa = cfix[a];
         int j = a - 1;
-        while (j >= 0 && (cphi[j] < pa || (cphi[j] == pa && cid[j] > ca))) {
-            cid[j + 1] = cid[j]; cphi[j + 1] = cphi[j]; --j;
+        while (j >= 0 && ((cfix[j] < fa) || (cfix[j] == fa && (cphi[j] < pa || (cphi[j] == pa && cid[j] > ca))))) {
+            cid[j + 1] = cid[j]; cphi[j + 1] = cphi[j]; cfix[j + 1] = cfix[j]; --j;
         }
-        cid[j + 1] = ca; cphi[j + 1] = pa;
+        cid[j + 1] = ca; cphi[j + 1] = pa; cfix[j + 1] = fa;
     }
     int kept = 0;
-    real total = nb;
-    while (kept < K && kept < nc && cphi[kept] > (real)0) { total += cphi[kept]; ++kept; }
-    if (total <= (real)0) { nb = (real)1; total = (real)1; }
-    const real inv = (real)1 / total;
+    real fixed = (real)0, movable_total = nb;
+    while (kept < K && kept < nc && cphi[kept] > (real)0) {
+        if (cfix[kept]) fixed += cphi[kept]; else movable_total += cphi[kept];
+        ++kept;
+    }
+    for (int a = 1; a < kept; ++a) {
+        const int ca = cid[a];
+        const real pa = cphi[a];
+        const uchar fa = cfix[a];
+        int j = a - 1;
+        while (j >= 0 && (cphi[j] < pa || (cphi[j] == pa && cid[j] > ca))) {
+            cid[j + 1] = cid[j]; cphi[j + 1] = cphi[j]; cfix[j + 1] = cfix[j]; --j;
+        }
+        cid[j + 1] = ca; cphi[j + 1] = pa; cfix[j + 1] = fa;
+    }
+    const real target = (real)1 - fixed;
+    real scale = (real)1;
+    if (movable_total <= (real)0) nb = target;
+    else scale = target / movable_total;
     int differs = 0;
     for (int s = 0; s < K; ++s) {
         const int c = s < kept ? cid[s] : -1;
-        const real x = s < kept ? cphi[s] * inv : (real)0;
+        const real x = s < kept ? (cfix[s] ? cphi[s] : cphi[s] * scale) : (real)0;
         ids_new[i * K + s] = c;
         vals_new[i * K + s] = x;
         differs |= (c != ids[v * K + s]) | (x != vals[v * K + s]);
     }
-    base_new[i] = nb * inv;
+    base_new[i] = nb * scale;
     differs |= base_new[i] != bv;
     changed[i] = (uchar)differs;
     if (differs) flags[0] = 1;
     if (change > change_tol) flags[1] = 1;
-    if (nb * inv > base_tol) flags[2] = 1;
+    if (nb * scale > base_tol) flags[2] = 1;
 }
 
 __kernel void commit(
