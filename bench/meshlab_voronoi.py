@@ -19,9 +19,8 @@ Two filters are timed (the filter call only: no process start-up, no mesh transf
   to its nearest seed into the vertex quality.
 
 Neither filter exposes the per-vertex region (VCG keeps it in a pointer attribute pymeshlab
-cannot read), so regions are recovered from the distance field MeshLab wrote: every vertex
-follows its lowest neighbour downhill until it reaches a seed (distance 0). That labelling is
-post-processing and is not part of the timed section. For the relaxed seeds the distance field
+cannot read), so regions are recovered from the distance field MeshLab wrote (see
+``source_labels``). That labelling is post-processing and is not part of the timed section. For the relaxed seeds the distance field
 comes from running "Voronoi Vertex Coloring" with those seeds on the same mesh.
 """
 
@@ -36,45 +35,45 @@ import scipy.sparse as sp
 from scipy.spatial import cKDTree
 
 
-def _neighbours(n: int, faces: np.ndarray) -> sp.csr_matrix:
+def _edge_lengths(V: np.ndarray, faces: np.ndarray) -> sp.csr_matrix:
+    """(n, n) csr of edge lengths, both directions, rows sorted."""
     e = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
-    e = np.concatenate([e, e[:, ::-1]])
-    a = sp.csr_matrix((np.ones(len(e), dtype=np.int8), (e[:, 0], e[:, 1])), shape=(n, n))
-    a.sum_duplicates()
+    e = np.unique(np.sort(e, axis=1), axis=0)
+    w = np.linalg.norm(V[e[:, 0]] - V[e[:, 1]], axis=1)
+    n = len(V)
+    a = sp.csr_matrix((np.r_[w, w], (np.r_[e[:, 0], e[:, 1]], np.r_[e[:, 1], e[:, 0]])), shape=(n, n))
     a.sort_indices()
     return a
 
 
-def descent_labels(adj: sp.csr_matrix, dist: np.ndarray, seeds: np.ndarray) -> np.ndarray:
-    """(n,) index into ``seeds`` reached by walking to the lowest neighbour; -1 if none."""
+def source_labels(lengths: sp.csr_matrix, dist: np.ndarray, seeds: np.ndarray) -> np.ndarray:
+    """(n,) index into ``seeds`` of each vertex's region, recovered from a seed-distance field.
+
+    Each vertex's predecessor is the neighbour u with a smaller distance that minimises
+    dist[u] + |uv| (the neighbour its distance is best explained through, as in Dijkstra);
+    following predecessors, which strictly lowers the distance, ends at a seed. Walking to the
+    lowest neighbour instead jumps across borders next to close seeds. -1: no seed reached.
+    """
     n = len(dist)
-    indptr, indices = adj.indptr, adj.indices
-    nb = dist[indices]
-    deg = np.diff(indptr)
+    indptr, indices = lengths.indptr, lengths.indices
+    rows = np.repeat(np.arange(n), np.diff(indptr))
+    cand = dist[indices] + lengths.data
+    cand[dist[indices] >= dist[rows]] = np.inf
+    order = np.lexsort((cand, rows))  # per row, best candidate first
+    first = np.ones(len(order), dtype=bool)
+    first[1:] = rows[order][1:] != rows[order][:-1]
+    best = order[first]
     parent = np.arange(n)
-    has = deg > 0
-    starts = indptr[:-1][has]
-    mins = np.minimum.reduceat(nb, starts)
-    row_min = np.full(n, np.inf)
-    row_min[has] = mins
-    # the first neighbour attaining the row minimum
-    rows = np.repeat(np.arange(n), deg)
-    hit = nb == row_min[rows]
-    first = np.full(n, -1)
-    hit_rows = rows[hit]
-    hit_cols = indices[hit]
-    order = np.unique(hit_rows, return_index=True)
-    first[order[0]] = hit_cols[order[1]]
-    down = has & (row_min < dist)
-    parent[down] = first[down]
-    seed_index = np.full(n, -1)
-    seed_index[seeds] = np.arange(len(seeds))
+    ok = np.isfinite(cand[best])
+    parent[rows[best][ok]] = indices[best][ok]
     parent[seeds] = seeds
     for _ in range(64):  # pointer jumping: log2(path length) rounds
         nxt = parent[parent]
         if np.array_equal(nxt, parent):
             break
         parent = nxt
+    seed_index = np.full(n, -1)
+    seed_index[seeds] = np.arange(len(seeds))
     return seed_index[parent]
 
 
@@ -102,7 +101,7 @@ def run(path: str) -> dict:
     iters = int(data["lloyd_iters"])
     rseed = int(data["random_seed"])
     n, c = len(V), len(seeds)
-    adj = _neighbours(n, F.astype(np.int64))
+    lengths = _edge_lengths(V, F.astype(np.int64))
     out: dict = {"pymeshlab": getattr(pymeshlab, "__version__", "?"), "n_vertices": n, "n_seeds": c}
 
     # 1. Voronoi Sampling with Lloyd relaxation (its own seeds).
@@ -136,7 +135,7 @@ def run(path: str) -> dict:
         "n_seeds": int(len(np.unique(relaxed))),
         "seed_offset_max": float(dist.max()),
         "seeds": relaxed.tolist(),
-        "labels": descent_labels(adj, q, relaxed).tolist(),
+        "labels": source_labels(lengths, q, relaxed).tolist(),
     }
 
     # 2. Voronoi Vertex Coloring from our seeds (geodesic Voronoi, no relaxation).
@@ -147,7 +146,7 @@ def run(path: str) -> dict:
         "filter": "compute_color_by_point_cloud_voronoi_projection",
         "seconds": seconds,
         "seed_distance_max": float(q[seeds].max()),
-        "labels": descent_labels(adj, q, seeds).tolist(),
+        "labels": source_labels(lengths, q, seeds).tolist(),
     }
     return out
 

@@ -131,10 +131,7 @@ class SurfaceMesh:
     @cached_property
     def fingerprint(self) -> str:
         """sha256 hex of the vertices (little-endian float64 bytes) then faces (int64 bytes)."""
-        digest = hashlib.sha256()
-        digest.update(np.ascontiguousarray(self.vertices, dtype="<f8").tobytes())
-        digest.update(np.ascontiguousarray(self.faces, dtype="<i8").tobytes())
-        return digest.hexdigest()
+        return mesh_fingerprint(self.vertices, self.faces)
 
     def to_trimesh(self) -> "trimesh.Trimesh":
         """A new ``trimesh.Trimesh`` (``process=False``) holding copies of the arrays."""
@@ -145,6 +142,14 @@ class SurfaceMesh:
     def __repr__(self) -> str:
         return (f"SurfaceMesh(source={self.report.source!r}, vertices={len(self.vertices)}, "
                 f"faces={len(self.faces)}, fingerprint={self.fingerprint[:12]})")
+
+
+def mesh_fingerprint(vertices: np.ndarray, faces: np.ndarray) -> str:
+    """sha256 hex identifying a mesh: vertices as little-endian float64, then faces as int64."""
+    digest = hashlib.sha256()
+    digest.update(np.ascontiguousarray(vertices, dtype="<f8").tobytes())
+    digest.update(np.ascontiguousarray(faces, dtype="<i8").tobytes())
+    return digest.hexdigest()
 
 
 def load_mesh(

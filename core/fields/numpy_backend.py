@@ -43,17 +43,17 @@ class NumpyBackend:
 
     def __init__(self) -> None:
         self.device = "numpy/scipy reference (CPU, float64)"
-        self._cache: tuple[int, sp.csr_matrix, sp.csr_matrix] | None = None
+        self._cache: tuple[GrowthProblem, sp.csr_matrix, sp.csr_matrix] | None = None
 
     def _operators(self, problem: GrowthProblem) -> tuple[sp.csr_matrix, sp.csr_matrix]:
-        if self._cache is None or self._cache[0] != id(problem):
+        if self._cache is None or self._cache[0] is not problem:
             n = problem.n_vertices
             eye = sp.identity(n, format="csr")
             w_self = (problem.weights + eye).tocsr()
             w_self.sort_indices()
             stencil = w_self.copy()
             stencil.data[:] = 1.0
-            self._cache = (id(problem), w_self, stencil)
+            self._cache = (problem, w_self, stencil)
         return self._cache[1], self._cache[2]
 
     def to_native(self, state: FieldState) -> FieldState:
@@ -117,7 +117,6 @@ class NumpyBackend:
         new_phi[free & (new_phi < p.drop_below)] = 0.0
         new_b = np.clip(new_b, 0.0, 1.0)
         new_b[new_b < p.drop_below] = 0.0
-        change = max(float(np.abs(new_phi - phi).max(initial=0.0)), float(np.abs(new_b - bA).max()))
 
         # keep frozen cells, then the largest others, K in all; slots sorted by value
         order = np.lexsort((c, -new_phi, free, r))
@@ -140,7 +139,12 @@ class NumpyBackend:
         scale = np.where(empty, 1.0, target / np.where(empty, 1.0, movable_total))
         is_free_slot = np.ones((a, K), dtype=bool)
         is_free_slot[r_k, slot] = ~fr[sel]
+        vals_A = np.where(is_free_slot, vals_A * scale[:, None], vals_A)
+        new_b = new_b * scale
+        same = ids_A == st.ids[A]
+        change = max(float(np.abs(new_b - bA).max()),
+                     float(np.where(same, np.abs(vals_A - st.vals[A]), 1.0).max()))
         st.ids[A] = ids_A
-        st.vals[A] = np.where(is_free_slot, vals_A * scale[:, None], vals_A)
-        st.base[A] = new_b * scale
+        st.vals[A] = vals_A
+        st.base[A] = new_b
         return StepStats(a, change)

@@ -77,7 +77,7 @@ class OpenCLBackend:
         src = resources.files("core.fields").joinpath("kernels/grow.cl").read_text()
         self._src = src
         self._programs: dict[int, object] = {}
-        self._problem_id: int | None = None
+        self._problem: GrowthProblem | None = None
         self._bufs: dict[str, object] = {}
         log.info("OpenCL backend on %s", self.device)
 
@@ -94,7 +94,7 @@ class OpenCLBackend:
         return self._programs[slots]
 
     def _upload_problem(self, problem: GrowthProblem) -> None:
-        if self._problem_id == id(problem):
+        if self._problem is problem:
             return
         cl, mf = self._cl, self._cl.mem_flags
         W = problem.weights
@@ -106,7 +106,7 @@ class OpenCLBackend:
             "mass": problem.mass.astype(self.dtype),
         }
         self._bufs = {k: cl.Buffer(self.ctx, mf.READ_ONLY | mf.COPY_HOST_PTR, hostbuf=a) for k, a in arrays.items()}
-        self._problem_id = id(problem)
+        self._problem = problem
 
     def to_native(self, state: FieldState) -> FieldState:
         return state.astype(self.dtype)
@@ -147,12 +147,13 @@ class OpenCLBackend:
         lists = [buf(np.r_[first, np.zeros(n - len(first), np.int32)]), buf(np.zeros(n, dtype=np.int32))]
         next_count = np.zeros(1, dtype=np.int32)
         count_buf = buf(next_count)
-        flags = np.zeros(3, dtype=np.int32)
+        flags = np.zeros(4, dtype=np.int32)
+        any_frozen = bool(frozen.any())
         flags_buf = buf(flags)
         real = self.dtype
         b = self._bufs
         scalars = [real(problem.dt), real(p.mu), real(p.penalty), real(0.5 * p.gradient**2), real(p.contact),
-                   real(p.drop_below), real(p.change_tol), real(p.base_tol)]
+                   real(p.drop_below), real(p.change_tol), real(p.base_tol), real(p.stall_base)]
         t0 = time.perf_counter()
         steps, count, cur, converged = 0, len(first), 0, False
         while steps < p.max_steps:
@@ -176,7 +177,7 @@ class OpenCLBackend:
                 cl.enqueue_copy(self.queue, flags, flags_buf)
                 if progress is not None:
                     progress(steps, count, float(flags[2]))
-                if flags[0] == 0 or (flags[1] == 0 and flags[2] == 0):
+                if flags[0] == 0 or (flags[1] == 0 and flags[2 if not any_frozen else 3] == 0):
                     converged = True
                     break
         self.queue.finish()

@@ -56,3 +56,15 @@ class GrowthProblem:
         lam_ref = min(lam, float(np.quantile(2.0 * degree / mass, params.stiffness_quantile)))
         dt = params.cfl / (0.5 * params.mu * params.gradient**2 * lam_ref)
         return cls(W, degree, mass, float(scale), lam, float(dt), params)
+
+    def restrict(self, vertices: np.ndarray) -> "GrowthProblem":
+        """The problem on a vertex subset (sorted (k,) int), same scale and time step.
+
+        Degrees stay those of the whole mesh, so vertices whose neighbours are all in the
+        subset step exactly as on the whole mesh; the others must be held fixed.
+        """
+        W = self.weights[vertices][:, vertices].tocsr()
+        W.sort_indices()
+        return GrowthProblem(W, self.degree[vertices], self.mass[vertices], self.scale, self.lambda_max, self.dt,
+                             self.params)
+

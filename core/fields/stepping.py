@@ -85,7 +85,8 @@ def grow_fields(
             max_base = float(st.base.max()) if movable is None else float(st.base[movable].max())
             if progress is not None:
                 progress(steps, stats.active, max_base)
-            if max_base <= p.base_tol and stats.change < p.change_tol:
+            limit = p.base_tol if frozen_cells is None or not frozen_cells.any() else p.stall_base
+            if max_base <= limit and stats.change < p.change_tol:
                 converged = True
                 break
     seconds = time.perf_counter() - t0

@@ -30,8 +30,9 @@ __kernel void grow_step(
     __global uchar* changed,
     __global const int* pinned, __global const uchar* movable, __global const uchar* frozen,
     const real dt, const real mu, const real penalty, const real half_a2, const real contact,
-    const real drop, const real change_tol, const real base_tol,
-    __global int* flags)   // [0] some vertex moved, [1] a change > change_tol, [2] base > base_tol
+    const real drop, const real change_tol, const real base_tol, const real stall_base,
+    __global int* flags)   // [0] some vertex moved, [1] a change > change_tol, [2] base > base_tol,
+                           // [3] base > stall_base
 {
     const int i = get_global_id(0);
     if (i >= count) return;
@@ -49,6 +50,7 @@ __kernel void grow_step(
     }
     if (!(base_near && cell_near)) {
         if (bv > base_tol) flags[2] = 1;
+        if (bv > stall_base) flags[3] = 1;
         return;
     }
 
@@ -101,12 +103,10 @@ __kernel void grow_step(
                             / ((real)1 + coupling * (real)(1 + n_free));
     const real nb_raw = room - total_free;
     real nb = clamp(nb_raw, (real)0, (real)1);
-    real change = fabs(nb - bv);
     for (int j = 0; j < nc; ++j) {
         if (cfix[j]) continue;
         real np = clamp((csig[j] + coupling * nb_raw) / ((real)1 + coupling), (real)0, (real)1);
         if (np < drop) np = (real)0;
-        change = fmax(change, fabs(np - cphi[j]));
         cphi[j] = np;
     }
     if (nb < drop) nb = (real)0;
@@ -144,12 +144,14 @@ __kernel void grow_step(
     if (movable_total <= (real)0) nb = target;
     else scale = target / movable_total;
     int differs = 0;
+    real change = fabs(nb * scale - bv);
     for (int s = 0; s < K; ++s) {
         const int c = s < kept ? cid[s] : -1;
         const real x = s < kept ? (cfix[s] ? cphi[s] : cphi[s] * scale) : (real)0;
         ids_new[i * K + s] = c;
         vals_new[i * K + s] = x;
         differs |= (c != ids[v * K + s]) | (x != vals[v * K + s]);
+        change = fmax(change, c == ids[v * K + s] ? fabs(x - vals[v * K + s]) : (real)1);
     }
     base_new[i] = nb * scale;
     differs |= base_new[i] != bv;
@@ -157,6 +159,7 @@ __kernel void grow_step(
     if (differs) flags[0] = 1;
     if (change > change_tol) flags[1] = 1;
     if (nb * scale > base_tol) flags[2] = 1;
+    if (nb * scale > stall_base) flags[3] = 1;
 }
 
 __kernel void commit(
