@@ -33,6 +33,14 @@ class _Progress:
             print(f"tessera: {self.label}: step {step}, {now - self.t0:.0f} s", file=sys.stderr, flush=True)
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse that reports a usage error as one 'tessera: error:' line (exit 2)."""
+
+    def error(self, message: str):
+        print(f"tessera: error: {self.prog}: {message} (see '{self.prog} --help')", file=sys.stderr)
+        raise SystemExit(2)
+
+
 def _add_tessellation_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--cells", type=int, default=50, help="number of cells (default 50)")
     p.add_argument("--placement", choices=PLACEMENTS, default="random", help="seed placement (default random)")
@@ -43,11 +51,20 @@ def _add_tessellation_options(p: argparse.ArgumentParser) -> None:
 
 
 def _parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="tessera", description="Cellular structures on surface meshes.")
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument("-v", "--verbose", action="store_true", default=argparse.SUPPRESS,
+                        help="log details (backend, device) to stderr")
+    common.add_argument("-q", "--quiet", action="store_true", default=argparse.SUPPRESS,
+                        help="no progress lines on stderr")
+    ap = _Parser(prog="tessera", description="Cellular structures on surface meshes.", parents=[common])
     ap.add_argument("--version", action="version", version=f"tessera {__version__}")
-    ap.add_argument("-v", "--verbose", action="store_true", help="log details (backend, device) to stderr")
-    ap.add_argument("-q", "--quiet", action="store_true", help="no progress lines on stderr")
-    sub = ap.add_subparsers(dest="command", required=True)
+    sub = ap.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    _add = sub.add_parser
+
+    def add_parser(name, **kw):
+        return _add(name, parents=[common], **kw)
+
+    sub.add_parser = add_parser
 
     t = sub.add_parser("tessellate", help="grow cells on a mesh and write the labelled mesh")
     t.add_argument("mesh", help="input mesh (OBJ, STL, PLY, OFF, 3MF), or 'default' for the built-in model")
@@ -55,6 +72,16 @@ def _parser() -> argparse.ArgumentParser:
     t.add_argument("-o", "--output", required=True, help="output PLY with per-vertex 'cell' and colours")
     t.add_argument("--png", help="also render the coloured mesh to this PNG")
     t.add_argument("--json", action="store_true", help="print a JSON summary on stdout")
+    t.add_argument("--save", help="also write the editing state to this .tess file")
+
+    e = sub.add_parser("edit", help="apply a list of edits to a .tess file")
+    e.add_argument("tess", help="a .tess file written by 'tessera tessellate --save'")
+    e.add_argument("--ops", required=True, help="JSON file: a list of edits, e.g. [{\"op\": \"insert\", \"vertex\": 12}]")
+    e.add_argument("-o", "--output", help="write the edited labelled mesh (PLY)")
+    e.add_argument("--png", help="also render the edited mesh to this PNG")
+    e.add_argument("--save", help="write the edited state to this .tess file")
+    e.add_argument("--backend", choices=BACKENDS, default="auto", help="compute backend (default auto)")
+    e.add_argument("--json", action="store_true", help="print a JSON report of every edit on stdout")
 
     d = sub.add_parser("demo", help="run the pipeline on the built-in default model")
     d.add_argument("-o", "--output", default="tessera-demo", help="output folder (default ./tessera-demo)")
@@ -103,12 +130,33 @@ def _tessellate(args, mesh, progress: bool):
     return tessellate(context, options, progress=_Progress(progress))
 
 
+def _check_writable(*paths: str | None) -> None:
+    """Fail before any long work when an output cannot be written."""
+    import os
+
+    for p in paths:
+        if not p:
+            continue
+        path = Path(p)
+        if path.is_dir():
+            raise TesseraError(f"{path}: is a folder; give a file name for the output")
+        parent = path.parent if str(path.parent) else Path(".")
+        if parent.exists() and not os.access(parent, os.W_OK):
+            raise TesseraError(f"{parent}: cannot write here")
+
+
 def cmd_tessellate(args) -> int:
+    _check_writable(args.output, args.png, args.save)
     mesh = _load(args.mesh, args.units)
     for w in mesh.report.warnings:
         log.info("mesh: %s", w)
     tess = _tessellate(args, mesh, not args.quiet)
     _write_outputs(tess, args.output, args.png)
+    if args.save:
+        from .editor import TessellationEditor
+        from .tessfile import save_tess
+
+        save_tess(TessellationEditor.from_tessellation(tess, None), args.save)
     if args.json:
         out = tess.summary()
         out["mesh"] = mesh.report.to_dict()
@@ -117,8 +165,46 @@ def cmd_tessellate(args) -> int:
     return 0
 
 
+def _read_ops(path: str) -> list:
+    try:
+        ops = json.loads(Path(path).read_text())
+    except FileNotFoundError:
+        raise TesseraError(f"{path}: no such ops file") from None
+    except (OSError, json.JSONDecodeError) as exc:
+        raise TesseraError(f"{path}: not valid JSON ({exc})") from exc
+    if isinstance(ops, dict) and "ops" in ops:
+        ops = ops["ops"]
+    if not isinstance(ops, list):
+        raise TesseraError(f"{path}: expected a JSON list of edits")
+    return ops
+
+
+def cmd_edit(args) -> int:
+    from .fields import get_backend
+    from .tessfile import load_tess, save_tess
+
+    _check_writable(args.output, args.png, args.save)
+    ops = _read_ops(args.ops)
+    editor = load_tess(args.tess, get_backend(args.backend))
+    reports = []
+    for k, op in enumerate(ops):
+        try:
+            reports.append(editor.apply(op).to_dict())
+        except TesseraError as exc:
+            raise TesseraError(f"edit {k} ({json.dumps(op)[:80]}): {exc}") from exc
+    if args.output:
+        _write_outputs(editor.to_tessellation(), args.output, args.png)
+    if args.save:
+        save_tess(editor, args.save)
+    if args.json:
+        print(json.dumps({"ops": reports, "cells": len(editor.cells), "cell_ids": editor.cell_ids}))
+    return 0
+
+
 def cmd_demo(args) -> int:
     out = Path(args.output)
+    if out.exists() and not out.is_dir():
+        raise TesseraError(f"{out}: exists and is not a folder; give a folder for the demo's results")
     out.mkdir(parents=True, exist_ok=True)
     mesh = _load("default")
     ns = argparse.Namespace(cells=args.cells, placement="lloyd", lloyd_iters=3, seed=0, backend=args.backend)
@@ -153,14 +239,20 @@ def cmd_devices(args) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = _parser().parse_args(argv)
+    args = _parser().parse_args(None if argv is None else [str(a) for a in argv])
+    args.verbose = getattr(args, "verbose", False)
+    args.quiet = getattr(args, "quiet", False)
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                         format="tessera: %(message)s", stream=sys.stderr)
-    commands = {"tessellate": cmd_tessellate, "demo": cmd_demo, "info": cmd_info, "devices": cmd_devices}
+    commands = {"tessellate": cmd_tessellate, "edit": cmd_edit, "demo": cmd_demo, "info": cmd_info, "devices": cmd_devices}
     try:
         return commands[args.command](args)
     except TesseraError as exc:
         print(f"tessera: error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"tessera: error: {where}{exc.strerror or exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("tessera: interrupted", file=sys.stderr)

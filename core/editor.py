@@ -163,17 +163,17 @@ class TessellationEditor:
         ids = self.cell_ids
         return f"{ids[0]}..{ids[-1]} ({len(ids)} cells)" if len(ids) > 8 else str(ids)
 
-    def _check_free_vertices(self, vertices: np.ndarray, what: str) -> None:
-        """No other cell's seed and no frozen cell at these vertices."""
+    def _covered_cells(self, vertices: np.ndarray, what: str, allow_cover: bool) -> set[int]:
+        """Cells whose seeds lie on these vertices (error unless allowed); no frozen cell there."""
         owner = {p: c for c, cell in self.cells.items() for p in cell.pins}
         taken = [int(v) for v in vertices if int(v) in owner]
-        if taken:
-            raise ParameterError(f"{what} covers the seed of cell {owner[taken[0]]} (vertex {taken[0]}); "
-                                 "remove that cell first or pick other vertices")
+        if taken and not allow_cover:
+            raise ParameterError(f"{what}: vertex {taken[0]} is already the seed of cell {owner[taken[0]]}")
         lab = self.labels[vertices]
         frozen = sorted({int(c) for c in lab if c >= 0 and self.cells[int(c)].frozen})
         if frozen:
             raise ParameterError(f"{what} lies in frozen cell {frozen[0]}; unfreeze it first")
+        return {owner[v] for v in taken}
 
     # ------------------------------------------------------------------ active areas
     def _ring(self) -> int:
@@ -315,15 +315,20 @@ class TessellationEditor:
         return self.id_bound
 
     def _add_cell_from_pins(self, op: dict, pins: np.ndarray, kind: str) -> EditReport:
+        """A new cell held at ``pins``; cells whose seeds it covers (lines, rings, paint) go."""
         pins = np.unique(np.asarray(pins, dtype=np.int64))
-        self._check_free_vertices(pins, f"{op['op']}")
+        covered = self._covered_cells(pins, op["op"], allow_cover=kind != "seed")
+        if covered and len(covered) == len(self.cells):
+            raise ParameterError(f"{op['op']} covers the seeds of every cell; nothing would be left but the new cell")
         new = self._new_id()
 
         def action():
-            touched = self._cells_at(pins)
-            active = self._expand(touched)
+            touched = self._cells_at(pins) | covered
+            active = self._expand(touched) - covered
+            for c in covered:
+                del self.cells[c]
             self.cells[new] = Cell([int(p) for p in pins], kind)
-            verts = self._regrow(active | {new}, pins)
+            verts = self._regrow(active | {new}, pins, cleared_cells=covered)
             return len(verts), len(active) + 1
 
         return self._edit(op, pins, action)

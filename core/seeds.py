@@ -60,11 +60,14 @@ def _voxel_occupancy(points: np.ndarray, mass: np.ndarray, h: float) -> tuple[np
 
 
 def voxel_seeds(vertices: np.ndarray, mass: np.ndarray, component: np.ndarray, n_cells: int) -> np.ndarray:
-    """One seed per occupied voxel of a grid sized to give ``n_cells`` voxels per the whole mesh.
+    """Seeds from a voxel grid of the bounding box: one per chosen occupied voxel.
 
-    In each component the voxel edge is the largest that yields at least the component's seed
-    count; the voxels holding the most surface area are kept, and each gets the vertex nearest
-    to the area-weighted centroid of its vertices. Deterministic. vertices : (n, 3) mm.
+    In each component the voxel edge is the largest that yields at least four times the
+    component's seed count. A grid cuts the surface into voxels of very unequal area (slivers
+    at the edges of the shape), so the voxels are then chosen by area-weighted farthest-point sampling: first
+    the voxel with the most area, then repeatedly the one that maximises distance to the
+    chosen seeds times the square root of its area share. Each voxel's seed is its vertex
+    nearest to the area-weighted centroid of its vertices. Deterministic. vertices : (n, 3) mm.
     """
     counts = seeds_per_component(n_cells, component, mass)
     out = []
@@ -75,16 +78,26 @@ def voxel_seeds(vertices: np.ndarray, mass: np.ndarray, component: np.ndarray, n
         lo, hi = diag * 1e-4, diag * 2.0
         for _ in range(50):
             mid = np.sqrt(lo * hi)
-            if _voxel_occupancy(pts, m, mid)[1].size >= k:
+            if _voxel_occupancy(pts, m, mid)[1].size >= min(4 * k, len(idx)):
                 lo = mid
             else:
                 hi = mid
         inverse, area = _voxel_occupancy(pts, m, lo)
-        chosen = np.argsort(-area, kind="stable")[:k]
-        for vox in np.sort(chosen):
-            members = np.flatnonzero(inverse == vox)
-            centre = (pts[members] * m[members, None]).sum(axis=0) / m[members].sum()
-            out.append(idx[members[np.argmin(np.linalg.norm(pts[members] - centre, axis=1))]])
+        centre = np.stack([np.bincount(inverse, weights=m * pts[:, j]) for j in range(3)], axis=1) / area[:, None]
+        dist_to_centre = np.linalg.norm(pts - centre[inverse], axis=1)
+        order = np.lexsort((dist_to_centre, inverse))
+        first = np.unique(inverse[order], return_index=True)[1]
+        voxel_seed = order[first]                        # local vertex index per voxel
+        weight = np.sqrt(area / area.max())
+        chosen = [int(np.argmax(area))]
+        d = np.linalg.norm(pts[voxel_seed] - pts[voxel_seed[chosen[0]]], axis=1)
+        for _ in range(int(k) - 1):
+            score = d * weight
+            score[chosen] = -1.0
+            nxt = int(np.argmax(score))
+            chosen.append(nxt)
+            d = np.minimum(d, np.linalg.norm(pts[voxel_seed] - pts[voxel_seed[nxt]], axis=1))
+        out.extend(idx[voxel_seed[np.sort(chosen)]])
     return np.asarray(out, dtype=np.int64)
 
 

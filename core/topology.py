@@ -52,22 +52,29 @@ def cell_adjacency(phi: sp.csr_matrix, labels: np.ndarray, faces: np.ndarray, ed
 
 
 def junctions(labels: np.ndarray, faces: np.ndarray) -> list[tuple[int, ...]]:
-    """Meeting points of >= 3 cells: sorted cell tuples, one per connected group of faces."""
+    """Meeting points of three cells: one sorted cell triple per connected group of faces
+    whose corners carry exactly those three labels (the same triple may meet at two places).
+
+    Four cells meeting at a point show up as two triples, which keeps every dual edge in two
+    junctions on a closed surface (a triangulated dual).
+    """
     fl = labels[faces]
-    distinct = (fl[:, 0] != fl[:, 1]) & (fl[:, 1] != fl[:, 2]) & (fl[:, 0] != fl[:, 2])
+    distinct = (fl[:, 0] != fl[:, 1]) & (fl[:, 1] != fl[:, 2]) & (fl[:, 0] != fl[:, 2]) & (fl >= 0).all(axis=1)
     multi = np.flatnonzero(distinct)
     if len(multi) == 0:
         return []
+    triples = np.sort(fl[multi], axis=1)
+    _, group = np.unique(triples, axis=0, return_inverse=True)
+    group = group.ravel()
     sub = faces[multi]
     n_v = int(faces.max()) + 1
-    inc = sp.csr_matrix((np.ones(sub.size), (np.repeat(np.arange(len(multi)), 3), sub.ravel())),
-                        shape=(len(multi), n_v))
-    _, group = connected_components(inc @ inc.T, directed=False)
-    out = []
-    for g in range(int(group.max()) + 1):
-        cells = np.unique(fl[multi[group == g]])
-        out.append(tuple(int(c) for c in cells if c >= 0))
-    return sorted(set(t for t in out if len(t) >= 3))
+    inc = sp.csr_matrix((np.ones(sub.size), (np.repeat(np.arange(len(multi)), 3), sub.ravel())), shape=(len(multi), n_v))
+    touch = (inc @ inc.T).tocoo()
+    same = group[touch.row] == group[touch.col]
+    g = sp.coo_matrix((np.ones(int(same.sum())), (touch.row[same], touch.col[same])), shape=(len(multi), len(multi)))
+    _, piece = connected_components(g, directed=False)
+    _, first = np.unique(piece, return_index=True)
+    return sorted(tuple(int(c) for c in triples[i]) for i in first)
 
 
 @dataclass(frozen=True)

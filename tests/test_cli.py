@@ -326,27 +326,18 @@ def test_error_empty_file(tmp_path):
     assert "empty" in msg
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "BUG: core/cli.py main() only turns TesseraError into 'tessera: error:'; an OSError from "
-    "writing the output (atomic_write's os.replace onto a directory) escapes as a traceback, exit 1"))
 def test_error_output_is_a_directory(meshes, tmp_path):
     out = tmp_path / "taken.ply"
     out.mkdir()
     error_line(*run_cli(["-q", "tessellate", meshes["small"], "--cells", 3, "--backend", "numpy", "-o", out])[::2])
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "BUG: core/cli.py cmd_demo: Path.mkdir on an output folder that is an existing file raises "
-    "FileExistsError, which escapes main() as a traceback, exit 1"))
 def test_error_demo_output_is_a_file(tmp_path):
     out = tmp_path / "file"
     out.write_text("not a folder")
     error_line(*run_cli(["-q", "demo", "-o", out, "--cells", 3])[::2])
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "BUG: core/cli.py _parser(): argparse reports a bad option value as a usage block plus "
-    "'tessera tessellate: error: ...' (several lines), not the README's one 'tessera: error:' line"))
 def test_error_bad_option_value_is_one_line(meshes, tmp_path):
     error_line(*run_cli(["tessellate", meshes["small"], "--cells", "abc", "-o", tmp_path / "o.ply"])[::2])
 

@@ -159,13 +159,7 @@ def test_voxel_seeds_exact_count_distinct_deterministic(sphere, two_spheres):
                                   seeds_per_component(n, comp, mass))
 
 
-_VOXEL_SLIVER = pytest.mark.xfail(strict=True, reason=(
-    "BUG: core/seeds.py voxel_seeds picks the largest voxel edge giving >= k occupied voxels; "
-    "just below half the sphere's extent that grid has 8 big octants plus tiny sliver voxels at "
-    "the extreme points, and slivers' seeds are mesh neighbours of each other"))
-
-
-@pytest.mark.parametrize("cells", [8, pytest.param(12, marks=_VOXEL_SLIVER), pytest.param(20, marks=_VOXEL_SLIVER),
+@pytest.mark.parametrize("cells", [8, 12, 20,
                                    30, 50])
 def test_voxel_seeds_are_spread(sphere, cells):
     from core.seeds import voxel_seeds

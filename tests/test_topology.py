@@ -81,14 +81,12 @@ def test_sphere_dual_is_manifold(model, cells):
     assert all(len(f) >= 3 and list(f) == sorted(set(f)) for f in dual.faces)
 
 
-@pytest.mark.xfail(strict=True, reason=_JUNCTION_MERGE)
 @pytest.mark.parametrize("model, cells", SPHERES)
 def test_sphere_dual_edges_in_two_junctions(model, cells):
     counts = tessellation(model, "numpy", cells).dual.edge_face_counts()
     assert (counts == 2).all(), f"dual edges per junction count: {np.bincount(counts).tolist()}"
 
 
-@pytest.mark.xfail(strict=True, reason=_JUNCTION_MERGE)
 @pytest.mark.parametrize("model, cells", SPHERES)
 def test_sphere_dual_euler_characteristic(model, cells):
     dual = tessellation(model, "numpy", cells).dual
@@ -118,7 +116,6 @@ def test_junctions_hand_made_single_triple_point():
     assert junctions(np.array([0, 0, 0, 1, 1, 1, 1]), faces) == []
 
 
-@pytest.mark.xfail(strict=True, reason=_JUNCTION_MERGE)
 def test_junctions_two_triple_points_across_one_edge():
     from core.topology import junctions
 
@@ -144,7 +141,6 @@ def test_rocker_arm_is_genus_one(rocker):
     assert (rocker.cell_pieces() == 1).all()
 
 
-@pytest.mark.xfail(strict=True, reason=_JUNCTION_MERGE)
 def test_rocker_arm_dual_euler_characteristic(rocker):
     dual = rocker.dual
     chi = len(dual.points) - len(dual.edges) + len(dual.faces)
