@@ -104,15 +104,61 @@ def edge_graph(V: np.ndarray, F: np.ndarray) -> sp.csr_matrix:
     return sp.csr_matrix((np.r_[w, w], (np.r_[e[:, 0], e[:, 1]], np.r_[e[:, 1], e[:, 0]])), shape=(n, n))
 
 
+def _busy_seconds() -> float:
+    """CPU-seconds all cores have been busy since boot (/proc/stat); nan where unavailable."""
+    try:
+        with open("/proc/stat") as fh:
+            f = [int(x) for x in fh.readline().split()[1:9]]
+    except (OSError, ValueError):
+        return float("nan")
+    return (f[0] + f[1] + f[2] + f[5] + f[6] + f[7]) / os.sysconf("SC_CLK_TCK")
+
+
+def _own_seconds() -> float:
+    """CPU-seconds of this process (all threads) and its finished children."""
+    t = os.times()
+    return t.user + t.system + t.children_user + t.children_system
+
+
+class Contention:
+    """Share of the machine's cores used by *other* processes over a stretch of time."""
+
+    def __enter__(self):
+        self.b0, self.c0, self.t0 = _busy_seconds(), _own_seconds(), time.perf_counter()
+        return self
+
+    def __exit__(self, *exc):
+        wall = max(time.perf_counter() - self.t0, 1e-9)
+        others = (_busy_seconds() - self.b0) - (_own_seconds() - self.c0)
+        self.share = max(0.0, others) / (wall * (os.cpu_count() or 1))
+        return False
+
+
+def wait_quiet(max_wait: float, log, threshold: float = 0.15) -> float:
+    """Wait (up to max_wait s) until other processes use under ``threshold`` of the cores over 1 s."""
+    t0 = time.perf_counter()
+    while True:
+        with Contention() as c:
+            time.sleep(1.0)
+        if c.share < threshold or time.perf_counter() - t0 >= max_wait:
+            if c.share >= threshold:
+                log(f"  machine still busy ({100 * c.share:.0f}% of the cores used by others); timing anyway")
+            return c.share
+
+
 def median_time(fn, repeats: int):
-    """Run ``fn() -> (seconds, result)``; repeat if short; returns (median seconds, runs, last result)."""
-    secs, res = fn()
-    times = [secs]
-    if secs < SHORT:
-        for _ in range(repeats - 1):
-            s, res = fn()
-            times.append(s)
-    return float(np.median(times)), len(times), res
+    """Run ``fn() -> (seconds, result)``; repeat if short.
+
+    Returns (median seconds, runs, last result, mean share of the cores other processes used)."""
+    times, shares = [], []
+    while True:
+        with Contention() as c:
+            secs, res = fn()
+        times.append(secs)
+        shares.append(c.share)
+        if times[0] >= SHORT or len(times) >= repeats:
+            break
+    return float(np.median(times)), len(times), res, float(np.mean(shares))
 
 
 # ----------------------------------------------------------------------------- methods
@@ -127,10 +173,10 @@ def bench_tessera(ctx: MeshContext, seeds: np.ndarray, backend, repeats: int) ->
         steps_seen.append(steps)
         return seconds, (state, steps)
 
-    seconds, runs, (state, steps) = median_time(once, repeats)
+    seconds, runs, (state, steps), busy = median_time(once, repeats)
     labels = state.labels()[:n].astype(np.int64)
     return {"seconds": seconds, "wall": float(np.median(walls)), "runs": runs, "steps": int(steps),
-            "steps_range": [int(min(steps_seen)), int(max(steps_seen))], "labels": labels}
+            "steps_range": [int(min(steps_seen)), int(max(steps_seen))], "labels": labels, "busy": busy}
 
 
 def bench_dijkstra(V: np.ndarray, F: np.ndarray, seeds: np.ndarray, repeats: int) -> dict:
@@ -143,10 +189,10 @@ def bench_dijkstra(V: np.ndarray, F: np.ndarray, seeds: np.ndarray, repeats: int
         _, _, src = dijkstra(G, directed=False, indices=seeds, min_only=True, return_predecessors=True)
         return time.perf_counter() - t, src
 
-    seconds, runs, src = median_time(once, repeats)
+    seconds, runs, src, busy = median_time(once, repeats)
     index = np.full(len(V), -1, dtype=np.int64)
     index[seeds] = np.arange(len(seeds))
-    return {"seconds": seconds, "runs": runs, "setup": setup, "labels": index[src]}
+    return {"seconds": seconds, "runs": runs, "setup": setup, "labels": index[src], "busy": busy}
 
 
 def bench_meshlab(V: np.ndarray, F: np.ndarray, seeds: np.ndarray, timeout: float) -> dict:
@@ -171,7 +217,7 @@ def bench_meshlab(V: np.ndarray, F: np.ndarray, seeds: np.ndarray, timeout: floa
 
 
 # ----------------------------------------------------------------------------- one case
-def run_case(sub: int, n_seeds: int, backends: dict, repeats: int, meshlab: bool, log) -> dict:
+def run_case(sub: int, n_seeds: int, backends: dict, repeats: int, meshlab: bool, log, max_wait: float) -> dict:
     V, F = icosphere(sub, RADIUS)
     n = len(V)
     seeds = np.random.default_rng(SEED).choice(n, n_seeds, replace=False)
@@ -191,23 +237,28 @@ def run_case(sub: int, n_seeds: int, backends: dict, repeats: int, meshlab: bool
             "exact": {"cv": cell_area_cv(exact, mass, n_seeds), "cv_analytic": analytic_cv(V, seeds)},
             "rows": {}}
     for name, be in backends.items():
+        wait_quiet(max_wait, log)
         r = bench_tessera(ctx, seeds, be, repeats)
         r.update(score(r.pop("labels")))
         case["rows"][name] = r
         log(f"  {n:>7} v {n_seeds:>3} seeds  tessera-{name}: {r['seconds']:.3f} s growth, {r['steps']} steps, "
             f"acc {r['accuracy']:.4f}, cv {r['cv']:.4f}")
+    wait_quiet(max_wait, log)
     r = bench_dijkstra(V, F, seeds, repeats)
     r.update(score(r.pop("labels")))
     case["rows"]["dijkstra"] = r
     log(f"  {n:>7} v {n_seeds:>3} seeds  dijkstra: {r['seconds']:.3f} s, acc {r['accuracy']:.4f}, cv {r['cv']:.4f}")
     if meshlab:
-        m = bench_meshlab(V, F, seeds, timeout=300)
+        wait_quiet(max_wait, log)
+        with Contention() as busy:
+            m = bench_meshlab(V, F, seeds, timeout=300)
         if "error" in m:
             case["meshlab_error"] = m["error"]
             log(f"  meshlab failed: {m['error']}")
         else:
             s = m["seeded"]
-            case["rows"]["meshlab_seeded"] = {"seconds": s["seconds"], **score(s["labels"])}
+            others = busy.share  # over the whole subprocess, start-up included
+            case["rows"]["meshlab_seeded"] = {"seconds": s["seconds"], **score(s["labels"]), "busy": others}
             rl = m["relax"]
             relaxed = rl["seeds"]
             case["rows"]["meshlab_lloyd"] = {
@@ -215,7 +266,7 @@ def run_case(sub: int, n_seeds: int, backends: dict, repeats: int, meshlab: bool
                 "cv": cell_area_cv(rl["labels"], mass, len(relaxed)),
                 "unlabelled": int((rl["labels"] < 0).sum()),
                 "cells": int(rl["n_seeds"]),
-                "exact_cv": cell_area_cv(exact_labels(V, relaxed), mass, len(relaxed)),
+                "exact_cv": cell_area_cv(exact_labels(V, relaxed), mass, len(relaxed)), "busy": others,
             }
             case["pymeshlab"] = m.get("pymeshlab")
             log(f"  {n:>7} v {n_seeds:>3} seeds  meshlab: seeded {s['seconds']:.3f} s, lloyd {rl['seconds']:.3f} s")
@@ -241,8 +292,8 @@ def _s(x) -> str:
 
 
 def results_table(cases: list[dict]) -> str:
-    lines = ["| Vertices | Seeds | Method | Setup | Time | Steps | Accuracy | Area error mean / max | Area CV |",
-             "|---:|---:|---|---:|---:|---:|---:|---:|---:|"]
+    lines = ["| Vertices | Seeds | Method | Setup | Time | Others' CPU | Steps | Accuracy | Area error mean / max | Area CV |",
+             "|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|"]
     for c in cases:
         for key, r in c["rows"].items():
             setup = c["setup"] if key in ("opencl", "numpy") else r.get("setup")
@@ -261,13 +312,14 @@ def results_table(cases: list[dict]) -> str:
             if r.get("unlabelled"):
                 acc += f" ({r['unlabelled']} unlabelled)"
             err = "n/a" if r["area_err"] is None else f"{100 * r['area_err']:.1f}% / {100 * r['area_err_max']:.0f}%"
-            lines.append(f"| {c['n']:,} | {c['seeds']} | {LABELS[key]} | {_s(setup)} | {time_s} | {steps} | {acc} | "
+            busy = "" if r.get("busy") is None else f"{100 * r['busy']:.0f}%"
+            lines.append(f"| {c['n']:,} | {c['seeds']} | {LABELS[key]} | {_s(setup)} | {time_s} | {busy} | {steps} | {acc} | "
                          f"{err} | {cv} |")
         e = c["exact"]
-        lines.append(f"| {c['n']:,} | {c['seeds']} | Exact spherical Voronoi (reference) | | | | 100% | 0 | "
+        lines.append(f"| {c['n']:,} | {c['seeds']} | Exact spherical Voronoi (reference) | | | | | 100% | 0 | "
                      f"{100 * e['cv']:.2f}% vertex sum, {100 * e['cv_analytic']:.2f}% analytic |")
         if "meshlab_error" in c:
-            lines.append(f"| {c['n']:,} | {c['seeds']} | MeshLab | | failed: {c['meshlab_error']} | | | | |")
+            lines.append(f"| {c['n']:,} | {c['seeds']} | MeshLab | | failed: {c['meshlab_error']} | | | | | |")
     return "\n".join(lines)
 
 
@@ -434,6 +486,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--backends", nargs="+", default=["opencl", "numpy"], choices=["opencl", "numpy"])
     ap.add_argument("--many", type=int, default=500, help="seeds of the extra case on the largest size (0: none)")
     ap.add_argument("--no-meshlab", action="store_true", help="skip the MeshLab subprocess")
+    ap.add_argument("--wait-quiet", type=float, default=60.0,
+                    help="before each timing wait up to this many seconds for other processes to go idle")
     args = ap.parse_args(argv)
     sizes = [4, 5] if args.quick else sorted(set(args.sizes))
     raw = sys.argv[1:] if argv is None else argv
@@ -452,7 +506,7 @@ def main(argv: list[str] | None = None) -> int:
         plan.append((sizes[-1], args.many))
     cases = []
     for sub, c in plan:
-        cases.append(run_case(sub, c, backends, args.repeats, not args.no_meshlab, log))
+        cases.append(run_case(sub, c, backends, args.repeats, not args.no_meshlab, log, args.wait_quiet))
     load1 = os.getloadavg()[0]
     date = _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
     text = render(cases, machine_info(backends), command, date, (load0, load1))

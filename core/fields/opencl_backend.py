@@ -74,6 +74,8 @@ class OpenCLBackend:
         self.queue = cl.CommandQueue(self.ctx)
         self.dtype = np.float64 if double else np.float32
         self.device = f"{dev.name.strip()} ({dev.platform.name.strip()})"
+        per_unit = 4 if dev.type & cl.device_type.CPU else 32
+        self._work_items = 64 * max(int(dev.max_compute_units), 1) * per_unit
         src = resources.files("core.fields").joinpath("kernels/grow.cl").read_text()
         self._src = src
         self._programs: dict[int, object] = {}
@@ -145,8 +147,9 @@ class OpenCLBackend:
         stamp = buf(np.full(n, -1, dtype=np.int32))
         first = np.arange(n, dtype=np.int32) if movable is None else np.flatnonzero(movable).astype(np.int32)
         lists = [buf(np.r_[first, np.zeros(n - len(first), np.int32)]), buf(np.zeros(n, dtype=np.int32))]
-        next_count = np.zeros(1, dtype=np.int32)
-        count_buf = buf(next_count)
+        counts = np.array([len(first), 0], dtype=np.int32)
+        count_buf = buf(counts)
+        work_items = min(((n + 63) // 64) * 64, self._work_items)
         flags = np.zeros(4, dtype=np.int32)
         any_frozen = bool(frozen.any())
         flags_buf = buf(flags)
@@ -155,31 +158,27 @@ class OpenCLBackend:
         scalars = [real(problem.dt), real(p.mu), real(p.penalty), real(0.5 * p.gradient**2), real(p.contact),
                    real(p.drop_below), real(p.change_tol), real(p.base_tol), real(p.stall_base)]
         t0 = time.perf_counter()
-        steps, count, cur, converged = 0, len(first), 0, False
-        while steps < p.max_steps:
-            if count == 0:
-                converged = True
-                break
+        steps, cur, converged = 0, 0, False
+        if len(first) == 0:
+            converged = True
+        while not converged and steps < p.max_steps:
             check = (steps + 1) % p.check_every == 0
             if check:
                 cl.enqueue_fill_buffer(self.queue, flags_buf, np.int32(0), 0, flags.nbytes)
-            size = ((count + 63) // 64) * 64
-            grow_step(self.queue, (size,), (64,), np.int32(count), lists[cur], b["indptr"], b["indices"],
-                      b["weights"], b["degree"], b["mass"], ids, vals, base, *scratch, changed, pin_buf, mov_buf,
-                      frozen_buf, *scalars, flags_buf)
-            cl.enqueue_fill_buffer(self.queue, count_buf, np.int32(0), 0, 4)
-            commit(self.queue, (size,), (64,), np.int32(count), lists[cur], b["indptr"], b["indices"], *scratch,
-                   changed, ids, vals, base, stamp, np.int32(steps), lists[1 - cur], count_buf)
-            cl.enqueue_copy(self.queue, next_count, count_buf)
-            count, cur = int(next_count[0]), 1 - cur
+            grow_step(self.queue, (work_items,), (64,), count_buf, np.int32(cur), lists[cur], b["indptr"],
+                      b["indices"], b["weights"], b["degree"], b["mass"], ids, vals, base, *scratch, changed,
+                      pin_buf, mov_buf, frozen_buf, *scalars, flags_buf)
+            commit(self.queue, (work_items,), (64,), count_buf, np.int32(cur), lists[cur], b["indptr"],
+                   b["indices"], *scratch, changed, ids, vals, base, stamp, np.int32(steps), lists[1 - cur])
+            cur = 1 - cur
             steps += 1
             if check:
                 cl.enqueue_copy(self.queue, flags, flags_buf)
+                cl.enqueue_copy(self.queue, counts, count_buf)
                 if progress is not None:
-                    progress(steps, count, float(flags[2]))
-                if flags[0] == 0 or (flags[1] == 0 and flags[2 if not any_frozen else 3] == 0):
+                    progress(steps, int(counts[cur]), float(flags[2]))
+                if counts[cur] == 0 or flags[0] == 0 or (flags[1] == 0 and flags[2 if not any_frozen else 3] == 0):
                     converged = True
-                    break
         self.queue.finish()
         seconds = time.perf_counter() - t0
         if not converged:

@@ -21,21 +21,24 @@
 
 typedef REAL real;
 
-__kernel void grow_step(
-    const int count, __global const int* worklist,
-    __global const int* indptr, __global const int* indices, __global const real* weights,
-    __global const real* degree, __global const real* mass,
-    __global const int* ids, __global const real* vals, __global const real* base,
-    __global int* ids_new, __global real* vals_new, __global real* base_new,
-    __global uchar* changed,
-    __global const int* pinned, __global const uchar* movable, __global const uchar* frozen,
-    const real dt, const real mu, const real penalty, const real half_a2, const real contact,
-    const real drop, const real change_tol, const real base_tol, const real stall_base,
-    __global int* flags)   // [0] some vertex moved, [1] a change > change_tol, [2] base > base_tol,
-                           // [3] base > stall_base
+// The step's arguments; flags: [0] some vertex moved, [1] a change > change_tol,
+// [2] base > base_tol, [3] base > stall_base
+#define STEP_PARAMS \
+    __global const int* indptr, __global const int* indices, __global const real* weights, \
+    __global const real* degree, __global const real* mass, \
+    __global const int* ids, __global const real* vals, __global const real* base, \
+    __global int* ids_new, __global real* vals_new, __global real* base_new, \
+    __global uchar* changed, \
+    __global const int* pinned, __global const uchar* movable, __global const uchar* frozen, \
+    const real dt, const real mu, const real penalty, const real half_a2, const real contact, \
+    const real drop, const real change_tol, const real base_tol, const real stall_base, \
+    __global int* flags
+#define STEP_ARGS indptr, indices, weights, degree, mass, ids, vals, base, ids_new, vals_new, \
+    base_new, changed, pinned, movable, frozen, dt, mu, penalty, half_a2, contact, drop, \
+    change_tol, base_tol, stall_base, flags
+
+static void step_one(const int i, __global const int* worklist, STEP_PARAMS)
 {
-    const int i = get_global_id(0);
-    if (i >= count) return;
     const int v = worklist[i];
     changed[i] = 0;
     if (pinned[v] >= 0 || !movable[v]) return;
@@ -162,8 +165,19 @@ __kernel void grow_step(
     if (nb * scale > stall_base) flags[3] = 1;
 }
 
-__kernel void commit(
-    const int count, __global const int* worklist,
+// Work-items stride over the list (the list's length lives on the device: counts[cur]), so the
+// host launches a fixed number of work-items and never waits for the count between steps.
+__kernel void grow_step(__global int* counts, const int cur, __global const int* worklist, STEP_PARAMS)
+{
+    const int count = counts[cur];
+    const int stride = get_global_size(0);
+    if (get_global_id(0) == 0) counts[1 - cur] = 0;
+    for (int i = get_global_id(0); i < count; i += stride)
+        step_one(i, worklist, STEP_ARGS);
+}
+
+static void commit_one(
+    const int i, __global const int* worklist,
     __global const int* indptr, __global const int* indices,
     __global const int* ids_new, __global const real* vals_new, __global const real* base_new,
     __global const uchar* changed,
@@ -171,8 +185,7 @@ __kernel void commit(
     __global int* stamp, const int step,
     __global int* next_list, __global int* next_count)
 {
-    const int i = get_global_id(0);
-    if (i >= count || !changed[i]) return;
+    if (!changed[i]) return;
     const int v = worklist[i];
     for (int s = 0; s < K; ++s) {
         ids[v * K + s] = ids_new[i * K + s];
@@ -185,3 +198,19 @@ __kernel void commit(
         if (atomic_xchg(&stamp[u], step) != step) next_list[atomic_inc(next_count)] = u;
     }
 }
+
+__kernel void commit(
+    __global int* counts, const int cur, __global const int* worklist,
+    __global const int* indptr, __global const int* indices,
+    __global const int* ids_new, __global const real* vals_new, __global const real* base_new,
+    __global const uchar* changed,
+    __global int* ids, __global real* vals, __global real* base,
+    __global int* stamp, const int step, __global int* next_list)
+{
+    const int count = counts[cur];
+    const int stride = get_global_size(0);
+    for (int i = get_global_id(0); i < count; i += stride)
+        commit_one(i, worklist, indptr, indices, ids_new, vals_new, base_new, changed, ids, vals, base,
+                   stamp, step, next_list, &counts[1 - cur]);
+}
+
