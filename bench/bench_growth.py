@@ -57,6 +57,7 @@ HEADER = ("# Tessera benchmarks\n\nMeasured numbers, one section per benchmark s
 SEED = 20240611          # numpy seed of the random seed vertices
 RADIUS = 50.0            # icosphere radius, mm
 LLOYD_ITERS = 10         # MeshLab Voronoi Sampling relaxation iterations
+MIN_SPAN = 0.25          # shortest stretch (s) over which other processes' CPU use is reported
 SHORT = 1.0              # runs shorter than this (s) are repeated and the median reported
 PAPER_MS = {4: 33, 5: 58, 6: 158, 7: 701}  # the paper's full regrowth, Titan Xp, 50 seeds
 GOALS = {"opencl_s": 0.7, "numpy_s": 8.0, "accuracy": 0.99, "dijkstra_accuracy": 0.95}
@@ -130,6 +131,7 @@ class Contention:
     def __exit__(self, *exc):
         wall = max(time.perf_counter() - self.t0, 1e-9)
         others = (_busy_seconds() - self.b0) - (_own_seconds() - self.c0)
+        self.wall = wall
         self.share = max(0.0, others) / (wall * (os.cpu_count() or 1))
         return False
 
@@ -150,15 +152,15 @@ def median_time(fn, repeats: int):
     """Run ``fn() -> (seconds, result)``; repeat if short.
 
     Returns (median seconds, runs, last result, mean share of the cores other processes used)."""
-    times, shares = [], []
-    while True:
-        with Contention() as c:
+    times = []
+    with Contention() as c:
+        while True:
             secs, res = fn()
-        times.append(secs)
-        shares.append(c.share)
-        if times[0] >= SHORT or len(times) >= repeats:
-            break
-    return float(np.median(times)), len(times), res, float(np.mean(shares))
+            times.append(secs)
+            if times[0] >= SHORT or len(times) >= repeats:
+                break
+    busy = c.share if c.wall >= MIN_SPAN else None  # /proc/stat counts in 10 ms ticks
+    return float(np.median(times)), len(times), res, busy
 
 
 # ----------------------------------------------------------------------------- methods
@@ -257,7 +259,7 @@ def run_case(sub: int, n_seeds: int, backends: dict, repeats: int, meshlab: bool
             log(f"  meshlab failed: {m['error']}")
         else:
             s = m["seeded"]
-            others = busy.share  # over the whole subprocess, start-up included
+            others = busy.share if busy.wall >= MIN_SPAN else None  # whole subprocess, start-up included
             case["rows"]["meshlab_seeded"] = {"seconds": s["seconds"], **score(s["labels"]), "busy": others}
             rl = m["relax"]
             relaxed = rl["seeds"]
@@ -381,6 +383,11 @@ def observations(cases: list[dict]) -> list[str]:
                    f"area averages {', '.join(bias(c, 'opencl') for c in tess)} (cases in table order) "
                    f"(Dijkstra: {', '.join(bias(c, 'dijkstra') for c in tess)}), which is why its area CV "
                    "exceeds the exact Voronoi's. The bias fades as cells span more edges.")
+    noisy = [(c, k) for c in cases for k in ("opencl", "numpy")
+             if k in c["rows"] and (c["rows"][k].get("busy") or 0) > 0.1]
+    if noisy:
+        obs.append("Other jobs shared the machine during " + ", ".join(f"{c['n']:,}/{c['seeds']} {k}" for c, k in noisy)
+                   + " (Others' CPU over 10%): those times are inflated.")
     ml = [c for c in cases if "meshlab_seeded" in c["rows"]]
     if ml:
         better = [c for c in ml if "opencl" in c["rows"]
@@ -437,7 +444,7 @@ def render(cases: list[dict], info: dict, command: str, date: str, load: tuple) 
              "",
              f"Icospheres of radius {RADIUS:.0f} mm; seeds: distinct uniform random vertices, "
              f"`numpy.random.default_rng({SEED})`. Setup = `MeshContext` + `ctx.problem` (cotangent operators "
-             "and largest eigenvalue), shared by both backends. Tessera time = the engine's growth clock "
+             "and largest eigenvalue), shared by both backends; Dijkstra's setup builds its edge-length graph. Tessera time = the engine's growth clock "
              "(stepping only, after a warm-up growth that compiles the OpenCL kernel); wall = the whole "
              "`grow_from_seeds` call (adds buffer upload and readback). Tessera labels = `state.labels()` "
              "(largest field per vertex). Accuracy = share of vertices labelled with their exact spherical "
@@ -445,7 +452,10 @@ def render(cases: list[dict], info: dict, command: str, date: str, load: tuple) 
              "= |area - exact cell's area| / exact cell's area, mean and max over cells; area CV = std/mean "
              "of cell areas (random seeds give uneven cells: compare with the exact row, not with 0). MeshLab runs in a subprocess and is timed around the filter call only; it does not "
              "expose per-vertex regions, so its labels are recovered (untimed) by walking each vertex "
-             "downhill on the seed-distance field it writes into the vertex quality.",
+             "downhill on the seed-distance field it writes into the vertex quality (each vertex to the lower "
+             "neighbour that best explains its distance). Others' CPU = share of the 2 cores used by other "
+             "processes while that row was timed (from /proc/stat; blank when the stretch was too short to "
+             "measure); before each timing the script waits up to `--wait-quiet` s for the machine to go idle.",
              "", results_table(cases), ""]
     paper = paper_table(cases)
     if paper:

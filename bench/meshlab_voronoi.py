@@ -18,10 +18,12 @@ Two filters are timed (the filter call only: no process start-up, no mesh transf
   the geodesic Voronoi of a given point set, here our seeds. It writes each vertex's distance
   to its nearest seed into the vertex quality.
 
-Neither filter exposes the per-vertex region (VCG keeps it in a pointer attribute pymeshlab
-cannot read), so regions are recovered from the distance field MeshLab wrote (see
-``source_labels``). That labelling is post-processing and is not part of the timed section. For the relaxed seeds the distance field
-comes from running "Voronoi Vertex Coloring" with those seeds on the same mesh.
+Through pymeshlab neither filter hands back the per-vertex region (only quality and colour),
+so regions are recovered from the distance field MeshLab wrote (see ``source_labels``). That
+labelling is post-processing and not part of the timed section. For the relaxed seeds the
+distance field comes from running "Voronoi Vertex Coloring" with those seeds on the same mesh.
+Reading the relaxed seeds as the first (k + 4) / 3 of the k "voro" vertices assumes a closed
+genus-0 surface (a diagram of c cells then has 2c - 4 corners), which holds for the icospheres.
 """
 
 from __future__ import annotations

@@ -8,17 +8,19 @@ The per-cell update (only (cell, base) pairs move, so the SPEC's double sum coll
 with ``Lp f = (degree * f - weights @ f) / mass`` (minus the surface Laplacian) and n_v the
 number of phases present at vertex v (its cells plus the base).
 
-Time stepping is explicit except for each vertex's own term of the Laplacian
-(``degree * f / mass``), which is taken at the new time together with the partition of unity.
-With ``k = mu/n_v * a^2/2 / mass`` and ``c = dt * k * degree`` the new values solve, per vertex,
+Time stepping is explicit Euler, except on the stiffest vertices (sliver triangles), where
+the part of the vertex's own Laplacian term beyond what the step can take explicitly
+(``implicit_degree``, see GrowthProblem) is taken at the new time together with the partition
+of unity. With ``k = mu/n_v * a^2/2 / mass``, ``d_i`` the implicit degree, ``d_e = degree - d_i``
+and ``c = dt * k * d_i`` the new values solve, per vertex,
 
     phi_i' (1 + c) = E_i + c phi_b',   phi_b' = 1 - sum_i phi_i'
-    E_i = phi_i + dt * ( mu/n_v (w (phi_i - phi_b) + e sqrt(phi_i phi_b)) + k (s_i - s_b) )
+    E_i = phi_i + dt * ( mu/n_v (w (phi_i - phi_b) + e sqrt(phi_i phi_b))
+                         + k (s_i - s_b - d_e (phi_i - phi_b)) )
 
-(``s = weights @ f``, the neighbours' share), in closed form. Where c is small (almost every
-vertex at the chosen step) this is explicit Euler; on the few vertices of sliver triangles,
-whose stiffness would otherwise set the step for the whole mesh, the update stays a convex
-combination and cannot blow up. The step is set by the 99th percentile of the vertices'
+(``s = weights @ f``, the neighbours' share), in closed form. With c = 0 (every vertex below
+the stiffness quantile) this is exactly explicit Euler; on stiff vertices the update stays a
+convex combination and cannot blow up. The step is set by the 99th percentile of the vertices'
 stiffness, not by the single worst vertex (see GrowthProblem). A cell is *present* at v when
 it is nonzero at v or at a neighbour (it is in v's stencil); the pair (i, base) acts only where
 both are present, so finished borders (no base nearby) freeze. After each explicit step values
@@ -102,11 +104,12 @@ class NumpyBackend:
         frozen_share = np.bincount(r, weights=np.where(fr, phi, 0.0), minlength=a)
         rate_scale = p.mu / (n_local + 1.0)
         kappa = rate_scale * 0.5 * p.gradient**2 / problem.mass[A]
-        coupling = problem.dt * kappa * problem.degree[A]
+        stiff = problem.implicit_degree[A]
+        coupling = problem.dt * kappa * stiff
         b = bA[r]
         explicit = phi + problem.dt * (
             rate_scale[r] * (p.penalty * (phi - b) + p.contact * np.sqrt(phi * b))
-            + kappa[r] * (sigma - sigma_b[r])
+            + kappa[r] * (sigma - sigma_b[r] - (problem.degree[A] - stiff)[r] * (phi - b))
         )
         room = 1.0 - frozen_share
         total_free = (np.bincount(r, weights=np.where(free, explicit, 0.0), minlength=a) + n_free * coupling * room) / (

@@ -105,6 +105,7 @@ class OpenCLBackend:
             "indices": W.indices.astype(np.int32),
             "weights": W.data.astype(self.dtype),
             "degree": problem.degree.astype(self.dtype),
+            "stiff_degree": problem.implicit_degree.astype(self.dtype),
             "mass": problem.mass.astype(self.dtype),
         }
         self._bufs = {k: cl.Buffer(self.ctx, mf.READ_ONLY | mf.COPY_HOST_PTR, hostbuf=a) for k, a in arrays.items()}
@@ -166,7 +167,7 @@ class OpenCLBackend:
             if check:
                 cl.enqueue_fill_buffer(self.queue, flags_buf, np.int32(0), 0, flags.nbytes)
             grow_step(self.queue, (work_items,), (64,), count_buf, np.int32(cur), lists[cur], b["indptr"],
-                      b["indices"], b["weights"], b["degree"], b["mass"], ids, vals, base, *scratch, changed,
+                      b["indices"], b["weights"], b["degree"], b["stiff_degree"], b["mass"], ids, vals, base, *scratch, changed,
                       pin_buf, mov_buf, frozen_buf, *scalars, flags_buf)
             commit(self.queue, (work_items,), (64,), count_buf, np.int32(cur), lists[cur], b["indptr"],
                    b["indices"], *scratch, changed, ids, vals, base, stamp, np.int32(steps), lists[1 - cur])

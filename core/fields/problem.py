@@ -17,6 +17,9 @@ class GrowthProblem:
 
     weights : (n, n) csr float64, cotangent edge weights (positive, zero diagonal)
     degree : (n,) float64, row sums of ``weights``
+    implicit_degree : (n,) float64, the part of each vertex's own Laplacian term stepped
+        implicitly: degree beyond lambda_ref * mass / 2 (zero on all but the stiffest vertices,
+        which are therefore stepped exactly as explicit Euler)
     mass : (n,) float64, lumped vertex areas in model units^2
     scale : model units per mm, chosen so the mean edge length equals params.target_edge
     lambda_max : largest eigenvalue of mass^-1 (diag(degree) - weights)
@@ -28,6 +31,7 @@ class GrowthProblem:
 
     weights: sp.csr_matrix
     degree: np.ndarray
+    implicit_degree: np.ndarray
     mass: np.ndarray
     scale: float
     lambda_max: float
@@ -55,7 +59,8 @@ class GrowthProblem:
         lam = ops.largest_eigenvalue(ops.stiffness(W), mass)
         lam_ref = min(lam, float(np.quantile(2.0 * degree / mass, params.stiffness_quantile)))
         dt = params.cfl / (0.5 * params.mu * params.gradient**2 * lam_ref)
-        return cls(W, degree, mass, float(scale), lam, float(dt), params)
+        implicit = np.maximum(degree - 0.5 * lam_ref * mass, 0.0)
+        return cls(W, degree, implicit, mass, float(scale), lam, float(dt), params)
 
     def restrict(self, vertices: np.ndarray) -> "GrowthProblem":
         """The problem on a vertex subset (sorted (k,) int), same scale and time step.
@@ -65,6 +70,6 @@ class GrowthProblem:
         """
         W = self.weights[vertices][:, vertices].tocsr()
         W.sort_indices()
-        return GrowthProblem(W, self.degree[vertices], self.mass[vertices], self.scale, self.lambda_max, self.dt,
+        return GrowthProblem(W, self.degree[vertices], self.implicit_degree[vertices], self.mass[vertices], self.scale, self.lambda_max, self.dt,
                              self.params)
 

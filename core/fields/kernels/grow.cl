@@ -25,7 +25,7 @@ typedef REAL real;
 // [2] base > base_tol, [3] base > stall_base
 #define STEP_PARAMS \
     __global const int* indptr, __global const int* indices, __global const real* weights, \
-    __global const real* degree, __global const real* mass, \
+    __global const real* degree, __global const real* stiff_degree, __global const real* mass, \
     __global const int* ids, __global const real* vals, __global const real* base, \
     __global int* ids_new, __global real* vals_new, __global real* base_new, \
     __global uchar* changed, \
@@ -33,7 +33,7 @@ typedef REAL real;
     const real dt, const real mu, const real penalty, const real half_a2, const real contact, \
     const real drop, const real change_tol, const real base_tol, const real stall_base, \
     __global int* flags
-#define STEP_ARGS indptr, indices, weights, degree, mass, ids, vals, base, ids_new, vals_new, \
+#define STEP_ARGS indptr, indices, weights, degree, stiff_degree, mass, ids, vals, base, ids_new, vals_new, \
     base_new, changed, pinned, movable, frozen, dt, mu, penalty, half_a2, contact, drop, \
     change_tol, base_tol, stall_base, flags
 
@@ -89,14 +89,16 @@ static void step_one(const int i, __global const int* worklist, STEP_PARAMS)
     const real dv = degree[v];
     const real rate_scale = mu / (real)(nc + 1);
     const real kappa = rate_scale * half_a2 / mass[v];
-    const real coupling = dt * kappa * dv;
+    const real stiff = stiff_degree[v];
+    const real coupling = dt * kappa * stiff;
+    const real explicit_degree = dv - stiff;
     real sum_explicit = (real)0, frozen_share = (real)0;
     int n_free = 0;
     for (int j = 0; j < nc; ++j) {
         const real phi = cphi[j];
         if (cfix[j]) { frozen_share += phi; continue; }
         const real ex = phi + dt * (rate_scale * (penalty * (phi - bv) + contact * sqrt(phi * bv))
-                                    + kappa * (csig[j] - sb));
+                                    + kappa * (csig[j] - sb - explicit_degree * (phi - bv)));
         csig[j] = ex;
         sum_explicit += ex;
         ++n_free;
