@@ -67,17 +67,22 @@ class _Record:
 @dataclass
 class EditSettings:
     """ring : dual-mesh neighbourhood of an edit (None: 1 on dense meshes, 2 on coarse ones,
-    coarse meaning fewer than ``coarse_vertices_per_cell`` growth vertices per cell)."""
+    coarse meaning fewer than ``coarse_vertices_per_cell`` growth vertices per cell);
+    max_steps : step budget of one edit's regrowth. On very coarse meshes (a few dozen vertices
+    per cell) a vertex shared by several held cells can flicker forever; the edit is then kept
+    when no base is left (counted in ``TessellationEditor.unsettled``), else refused."""
 
     ring: int | None = None
     coarse_vertices_per_cell: int = 500
+    max_steps: int = 5000
 
 
 class TessellationEditor:
     """Owns the mesh operators, the fields and the cell bookkeeping; applies undoable edits."""
 
     def __init__(self, context: MeshContext, state: FieldState, cells: dict[int, Cell], backend,
-                 settings: EditSettings | None = None, history: list[dict] | None = None) -> None:
+                 settings: EditSettings | None = None, history: list[dict] | None = None,
+                 next_id: int | None = None) -> None:
         self.context = context
         self.state = state
         self.cells = cells
@@ -87,6 +92,8 @@ class TessellationEditor:
         self._undo: list[_Record] = []
         self._redo: list[_Record] = []
         self._labels: np.ndarray | None = None
+        self.unsettled = 0
+        self.next_id = max(cells, default=-1) + 1 if next_id is None else int(next_id)
 
     # ------------------------------------------------------------------ construction
     @classmethod
@@ -105,8 +112,8 @@ class TessellationEditor:
 
     @property
     def id_bound(self) -> int:
-        """One more than the largest cell id ever used by the fields or the bookkeeping."""
-        return max(max(self.cells, default=-1), int(self.state.ids.max())) + 1
+        """One more than the largest cell id ever used (ids are never reused)."""
+        return max(max(self.cells, default=-1) + 1, int(self.state.ids.max()) + 1, self.next_id)
 
     def pins(self, cells=None) -> Pins:
         chosen = self.cell_ids if cells is None else sorted(cells)
@@ -152,6 +159,11 @@ class TessellationEditor:
             raise ParameterError(f"{what} {vertex} is out of range: the mesh has vertices 0..{self.n_vertices - 1}")
         return int(vertex)
 
+    def _cell_list_arg(self, cells, what: str) -> list[int]:
+        if isinstance(cells, (str, bytes, dict)) or not hasattr(cells, "__iter__"):
+            raise ParameterError(f"{what} must be a list of cell ids, got {cells!r}")
+        return list(cells)
+
     def _check_cell(self, cell, allow_frozen: bool = False) -> int:
         if isinstance(cell, bool) or not isinstance(cell, (int, np.integer)) or int(cell) not in self.cells:
             raise ParameterError(f"unknown cell {cell!r}; cells are {self._cell_list()}")
@@ -169,11 +181,15 @@ class TessellationEditor:
         taken = [int(v) for v in vertices if int(v) in owner]
         if taken and not allow_cover:
             raise ParameterError(f"{what}: vertex {taken[0]} is already the seed of cell {owner[taken[0]]}")
-        lab = self.labels[vertices]
-        frozen = sorted({int(c) for c in lab if c >= 0 and self.cells[int(c)].frozen})
+        frozen = self._frozen_at(vertices)
         if frozen:
-            raise ParameterError(f"{what} lies in frozen cell {frozen[0]}; unfreeze it first")
+            raise ParameterError(f"{what} touches frozen cell {frozen[0]}; unfreeze it first or pick other vertices")
         return {owner[v] for v in taken}
+
+    def _frozen_at(self, vertices) -> list[int]:
+        """Frozen cells with a nonzero field at any of these vertices (growth-mesh indices)."""
+        ids = self.state.ids[np.asarray(vertices, dtype=np.int64)]
+        return sorted({int(c) for c in np.unique(ids[ids >= 0]) if int(c) in self.cells and self.cells[int(c)].frozen})
 
     # ------------------------------------------------------------------ active areas
     def _ring(self) -> int:
@@ -246,8 +262,15 @@ class TessellationEditor:
         frozen = np.ones(max(self.id_bound, 1), dtype=bool)
         frozen[list(active_cells)] = False
         run = grow_fields(self.backend, self.context.problem.restrict(sub), st, pins, movable=inside,
-                          frozen_cells=frozen)
+                          frozen_cells=frozen, steps=self.settings.max_steps)
         res = run.state
+        if not run.converged:
+            left = float(res.base[inside].max(initial=0.0))
+            if left > self.context.params.stall_base:
+                per_cell = len(self.context.vertices) / max(len(self.cells), 1)
+                raise TesseraError(f"the edit's regrowth did not settle in {self.settings.max_steps} steps "
+                                   f"(about {per_cell:.0f} vertices per cell); use fewer cells or a finer mesh")
+            self.unsettled += 1  # a few vertices shared by many held cells still flicker
         _absorb_trapped_base(res, inside, frozen)
         self.state.ids[active] = res.ids[local[active]]
         self.state.vals[active] = res.vals[local[active]].astype(np.float64)
@@ -267,11 +290,12 @@ class TessellationEditor:
         """Run ``action`` (which changes state rows and cells) as one undoable edit."""
         cells_before = copy.deepcopy(self.cells)
         snapshot = self.state.copy()
+        next_id = self.next_id
         t0 = time.perf_counter()
         try:
             active_vertices, active_cells = action()
         except Exception:
-            self.state, self.cells = snapshot, cells_before
+            self.state, self.cells, self.next_id = snapshot, cells_before, next_id
             self._labels = None
             raise
         ms = (time.perf_counter() - t0) * 1000.0
@@ -312,7 +336,9 @@ class TessellationEditor:
 
     # ------------------------------------------------------------------ primitives
     def _new_id(self) -> int:
-        return self.id_bound
+        new = self.id_bound
+        self.next_id = new + 1
+        return new
 
     def _add_cell_from_pins(self, op: dict, pins: np.ndarray, kind: str) -> EditReport:
         """A new cell held at ``pins``; cells whose seeds it covers (lines, rings, paint) go."""
@@ -320,9 +346,9 @@ class TessellationEditor:
         covered = self._covered_cells(pins, op["op"], allow_cover=kind != "seed")
         if covered and len(covered) == len(self.cells):
             raise ParameterError(f"{op['op']} covers the seeds of every cell; nothing would be left but the new cell")
-        new = self._new_id()
 
         def action():
+            new = self._new_id()
             touched = self._cells_at(pins) | covered
             active = self._expand(touched) - covered
             for c in covered:
@@ -365,9 +391,9 @@ class TessellationEditor:
             owner = {p: k for k, cl in self.cells.items() for p in cl.pins if k != c}
             if v in owner:
                 raise ParameterError(f"vertex {v} is already the seed of cell {owner[v]}")
-            lab = int(self.labels[v])
-            if lab >= 0 and lab != c and self.cells[lab].frozen:
-                raise ParameterError(f"vertex {v} lies in frozen cell {lab}; unfreeze it first")
+            frozen = self._frozen_at([v])
+            if frozen:
+                raise ParameterError(f"vertex {v} touches frozen cell {frozen[0]}; unfreeze it first")
 
         def action():
             old = self.cells[c].pins[0]
@@ -414,7 +440,7 @@ class TessellationEditor:
 
     def merge(self, cells) -> EditReport:
         """Merge adjacent cells into one (the smallest id); their seeds stay one cell."""
-        ids = sorted({self._check_cell(c) for c in cells})
+        ids = sorted({self._check_cell(c) for c in self._cell_list_arg(cells, "merge cells")})
         if len(ids) < 2:
             raise ParameterError("merge needs at least two different cells")
         pairs = self.adjacency()
@@ -442,7 +468,7 @@ class TessellationEditor:
 
     def freeze(self, cells) -> EditReport:
         """Exclude cells from every active area until unfrozen."""
-        ids = sorted({self._check_cell(c, allow_frozen=True) for c in cells})
+        ids = sorted({self._check_cell(c, allow_frozen=True) for c in self._cell_list_arg(cells, "freeze cells")})
 
         def action():
             for c in ids:
@@ -452,7 +478,7 @@ class TessellationEditor:
         return self._edit({"op": "freeze", "cells": ids}, np.zeros(0, np.int64), action)
 
     def unfreeze(self, cells) -> EditReport:
-        ids = sorted({self._check_cell(c, allow_frozen=True) for c in cells})
+        ids = sorted({self._check_cell(c, allow_frozen=True) for c in self._cell_list_arg(cells, "unfreeze cells")})
 
         def action():
             for c in ids:
@@ -465,7 +491,10 @@ class TessellationEditor:
         """Nearest input vertex of each point (k, 3) mm, and the distance; error if off surface."""
         from scipy.spatial import cKDTree
 
-        pts = np.asarray(points, dtype=np.float64)
+        try:
+            pts = np.asarray(points, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ParameterError(f"{what} must be a non-empty list of [x, y, z] points in mm") from None
         if pts.ndim != 2 or pts.shape[1] != 3 or len(pts) == 0 or not np.isfinite(pts).all():
             raise ParameterError(f"{what} must be a non-empty list of [x, y, z] points in mm")
         if not hasattr(self, "_tree"):
@@ -512,11 +541,14 @@ class TessellationEditor:
 
     def seed_ring(self, center, axis, radius: float) -> EditReport:
         """One cell seeded where the circle (center, axis, radius in mm) meets the surface."""
-        c = np.asarray(center, dtype=np.float64)
-        a = np.asarray(axis, dtype=np.float64)
+        try:
+            c = np.asarray(center, dtype=np.float64)
+            a = np.asarray(axis, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ParameterError("seed_ring needs center [x, y, z] and axis [x, y, z] as numbers") from None
         if c.shape != (3,) or a.shape != (3,) or not np.isfinite(np.r_[c, a]).all() or np.linalg.norm(a) == 0:
             raise ParameterError("seed_ring needs center [x, y, z], a non-zero axis [x, y, z] and a radius in mm")
-        if not (isinstance(radius, (int, float)) and radius > 0):
+        if isinstance(radius, bool) or not isinstance(radius, (int, float)) or not np.isfinite(radius) or radius <= 0:
             raise ParameterError(f"seed_ring radius must be > 0 mm, got {radius!r}")
         a = a / np.linalg.norm(a)
         u = np.cross(a, [1.0, 0.0, 0.0] if abs(a[0]) < 0.9 else [0.0, 1.0, 0.0])
@@ -545,6 +577,8 @@ class TessellationEditor:
 
     def paint(self, vertices) -> EditReport:
         """Painted vertices become one cell, kept as painted (they stay its seeds)."""
+        if isinstance(vertices, (str, bytes, dict)) or not hasattr(vertices, "__iter__"):
+            raise ParameterError(f"paint vertices must be a list of vertex indices, got {vertices!r}")
         v = np.unique([self._check_vertex(x, "painted vertex") for x in vertices])
         if len(v) == 0:
             raise ParameterError("paint needs at least one vertex")
@@ -555,9 +589,10 @@ class TessellationEditor:
 
     def relax(self, iterations: int = 1, cells=None) -> EditReport:
         """Lloyd relaxation: move seeds to their cells' centroids and regrow (local or global)."""
-        if not isinstance(iterations, (int, np.integer)) or iterations < 1:
+        if isinstance(iterations, bool) or not isinstance(iterations, (int, np.integer)) or iterations < 1:
             raise ParameterError(f"relax iterations must be an integer >= 1, got {iterations!r}")
-        chosen = self.cell_ids if cells is None else sorted({self._check_cell(c) for c in cells})
+        chosen = self.cell_ids if cells is None else sorted(
+            {self._check_cell(c) for c in self._cell_list_arg(cells, "relax cells")})
         movable_cells = [c for c in chosen if self.cells[c].kind == "seed" and not self.cells[c].frozen]
         op = {"op": "relax", "iterations": int(iterations)} | ({} if cells is None else {"cells": chosen})
 
@@ -575,7 +610,7 @@ class TessellationEditor:
                 moved = []
                 for c in movable_cells:
                     nv = int(centre[c])
-                    if nv != self.cells[c].pins[0] and nv not in owner:
+                    if nv != self.cells[c].pins[0] and nv not in owner and not self._frozen_at([nv]):
                         owner.discard(self.cells[c].pins[0])
                         self.cells[c].pins = [nv]
                         owner.add(nv)
@@ -602,7 +637,7 @@ class TessellationEditor:
         if not isinstance(op, dict) or "op" not in op:
             raise ParameterError(f"an edit must be an object with an 'op' field, got {op!r}")
         name = op["op"]
-        if name not in OPS:
+        if not isinstance(name, str) or name not in OPS:
             raise ParameterError(f"unknown edit op {name!r}; known: {', '.join(OPS)}")
         fn, fields = OPS[name]
         missing = [f for f in fields if f not in op]
@@ -611,7 +646,12 @@ class TessellationEditor:
             raise ParameterError(f"edit {name!r} needs fields {list(fields)}"
                                  + (f"; missing {missing}" if missing else "") + (f"; unknown {extra}" if extra else ""))
         kwargs = {f: op[f] for f in op if f != "op"}
-        return fn(self, **kwargs)
+        try:
+            return fn(self, **kwargs)
+        except (TypeError, ValueError, IndexError) as exc:
+            if isinstance(exc, ParameterError):
+                raise
+            raise ParameterError(f"edit {name!r}: a field has the wrong type or shape ({exc})") from exc
 
 
 OPS = {

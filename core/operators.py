@@ -92,7 +92,8 @@ def largest_eigenvalue(L: sp.csr_matrix, mass: np.ndarray) -> float:
     s = 1.0 / np.sqrt(mass)
     A = sp.diags(s) @ L @ sp.diags(s)
     try:
-        val = eigsh(A, k=1, which="LA", tol=1e-3, maxiter=5000, return_eigenvectors=False)
+        v0 = np.random.default_rng(0).standard_normal(A.shape[0])  # fixed start: reproducible dt
+        val = eigsh(A, k=1, which="LA", tol=1e-3, maxiter=5000, v0=v0, return_eigenvectors=False)
         lam = float(val[0])
     except Exception:  # noqa: BLE001 - fall back to a Gershgorin bound, always valid
         lam = float(np.max(2.0 * A.diagonal()))

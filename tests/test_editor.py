@@ -19,7 +19,7 @@ from conftest import backend, opencl_available, requires_opencl, tessellation
 
 from core import topology
 from core.editor import Cell, EditReport, EditSettings, TessellationEditor
-from core.errors import ParameterError, TesseraError
+from core.errors import ParameterError
 
 N_CELLS = 30
 BACKENDS = ["numpy", pytest.param("opencl", marks=requires_opencl)]
@@ -34,7 +34,8 @@ FAST_BACKEND = "opencl" if opencl_available() else "numpy"
 
 def editor(model: str = "ico4", backend_name: str = "numpy", cells: int = N_CELLS, **settings) -> TessellationEditor:
     tess = tessellation(model, backend_name, cells)
-    return TessellationEditor.from_tessellation(tess, backend(backend_name), EditSettings(**settings) if settings else None)
+    return TessellationEditor.from_tessellation(tess, backend(backend_name),
+                                                EditSettings(**settings) if settings else None)
 
 
 def snapshot(ed: TessellationEditor) -> dict:
@@ -54,7 +55,8 @@ def assert_same_fields(ed: TessellationEditor, snap: dict) -> None:
     for name in ("ids", "vals", "base"):
         now = getattr(ed.state, name)
         assert now.dtype == snap[name].dtype, name
-        assert np.array_equal(now, snap[name]), f"{name} changed at {int((now != snap[name]).any(axis=-1).sum()) if now.shape == snap[name].shape else 'shape'} rows"
+        assert now.shape == snap[name].shape, name
+        assert np.array_equal(now, snap[name]), f"{name} changed at {int((now != snap[name]).reshape(len(now), -1).any(1).sum())} rows"
 
 
 def assert_unchanged(ed: TessellationEditor, snap: dict) -> None:
@@ -75,7 +77,8 @@ def assert_valid(ed: TessellationEditor) -> None:
     live = np.zeros(bound, dtype=bool)
     live[ed.cell_ids] = True
     assert (pieces[live] == 1).all(), f"cells in pieces (or empty): {np.flatnonzero(live & (pieces != 1)).tolist()}"
-    assert (pieces[~live] == 0).all(), f"dead ids still label vertices: {np.flatnonzero(~live & (pieces != 0)).tolist()}"
+    dead = np.flatnonzero(~live & (pieces != 0)).tolist()
+    assert not dead, f"dead ids still label vertices: {dead}"
     for c, cell in ed.cells.items():
         assert (lab[cell.pins] == c).all(), f"cell {c} does not hold its own pins"
 
@@ -276,9 +279,6 @@ SEED_ON_FROZEN_BAND = {
 }
 
 
-@pytest.mark.xfail(strict=True, reason="BUG: a seed placed where a frozen cell has a nonzero field (but is not the "
-                   "label) is pinned to 1 and erases the frozen cell's value there: _covered_cells/move_seed check "
-                   "only labels[v], relax takes any centroid vertex (core/editor.py)")
 @pytest.mark.parametrize("case", sorted(SEED_ON_FROZEN_BAND))
 def test_seed_on_frozen_band_leaves_frozen_cell_alone(case):
     frozen, fn = SEED_ON_FROZEN_BAND[case]
@@ -432,9 +432,6 @@ def test_cell_keeps_its_id_when_it_moves_and_ids_of_others_stay():
     assert_valid(ed)
 
 
-@pytest.mark.xfail(strict=True, reason="BUG: ids are reused: TessellationEditor.id_bound (core/editor.py) is max(live "
-                   "cell ids, field ids)+1, so after the highest id is removed (or merged away) the next new cell gets "
-                   "that id again, against the module doc ('a removed cell's id is not reused')")
 @pytest.mark.parametrize("how", ["remove", "merge"])
 def test_removed_highest_id_is_not_reused(how):
     ed = editor("ico4", "numpy")
@@ -564,7 +561,8 @@ BAD_TYPES = {
     "relax cells not a list": lambda ed: ed.apply({"op": "relax", "iterations": 1, "cells": 5}),
     "paint vertices not a list": lambda ed: ed.apply({"op": "paint", "vertices": 5}),
     "seed line points a string": lambda ed: ed.apply({"op": "seed_line", "points": "abc"}),
-    "seed ring center a string": lambda ed: ed.apply({"op": "seed_ring", "center": "x", "axis": [0, 0, 1], "radius": 50}),
+    "seed ring center a string": lambda ed: ed.apply({"op": "seed_ring", "center": "x", "axis": [0, 0, 1],
+                                                      "radius": 50}),
     "op name a list": lambda ed: ed.apply({"op": ["insert"], "vertex": 1}),
 }
 
@@ -578,7 +576,8 @@ def frozen_base():
 
 
 def _copy(ed: TessellationEditor) -> TessellationEditor:
-    out = TessellationEditor(ed.context, ed.state.copy(), {c: Cell(list(x.pins), x.kind, x.frozen) for c, x in ed.cells.items()},
+    cells = {c: Cell(list(x.pins), x.kind, x.frozen) for c, x in ed.cells.items()}
+    out = TessellationEditor(ed.context, ed.state.copy(), cells,
                              ed.backend, EditSettings(**asdict(ed.settings)), list(ed.history))
     out._undo = list(ed._undo)
     return out
@@ -596,7 +595,6 @@ def test_bad_edit_raises_and_changes_nothing(frozen_base, case):
     assert_unchanged(ed, before)
 
 
-@pytest.mark.xfail(strict=True, reason=_TYPE_BUG)
 @pytest.mark.parametrize("case", sorted(BAD_TYPES))
 def test_bad_field_type_raises_parameter_error(frozen_base, case):
     ed = _copy(frozen_base)
@@ -700,7 +698,8 @@ def test_paint_keeps_its_vertices_through_later_edits():
     ed.insert_seed(int(far))
     assert (ed.labels[patch] == new).all()
     g = input_graph(ed)
-    rim = sorted({int(u) for p in patch for u in g.indices[g.indptr[p]:g.indptr[p + 1]]} - set(patch) - seed_vertices(ed))
+    ring1 = {int(u) for p in patch for u in g.indices[g.indptr[p]:g.indptr[p + 1]]}
+    rim = sorted(ring1 - set(patch) - seed_vertices(ed))
     ed.insert_seed(rim[0])
     assert (ed.labels[patch] == new).all()
     assert sorted(ed.cells[new].pins) == patch
@@ -784,13 +783,31 @@ def test_full_regrowth_matches_initial_tessellation():
 # a local regrowth that never converges
 
 
-@pytest.mark.xfail(strict=True, reason="BUG: after merge [0, 6], freeze [9], a seed line and remove 17 on ico4/30 cells, "
-                   "inserting at vertex 917 fails with 'field growth did not converge in 20000 steps': the base at "
-                   "two vertices holding K=4 cells (two of them held, 9 and 23) flips between ~6e-5 and 0 every step, "
-                   "so StepStats.change stays 6.3e-5 > change_tol while max base is below base_tol "
-                   "(core/fields/stepping.py grow_fields convergence test; both backends)")
-def test_insert_after_merge_freeze_line_remove_converges():
-    ed = editor("ico4", FAST_BACKEND)
+def _deterministic_largest_eigenvalue(L, mass):
+    """core.operators.largest_eigenvalue with this test's own fixed ARPACK start vector."""
+    from scipy.sparse.linalg import eigsh
+
+    s = 1.0 / np.sqrt(mass)
+    A = sp.diags(s) @ L @ sp.diags(s)
+    return float(eigsh(A, k=1, which="LA", tol=1e-3, maxiter=5000, v0=np.ones(A.shape[0]),
+                       return_eigenvectors=False)[0])
+
+
+def test_insert_after_merge_freeze_line_remove_converges(monkeypatch):
+    """Regression: at HEAD 51477d8 this insert failed with 'field growth did not converge in 20000
+    steps' on both backends. At one vertex whose K=4 slots are all taken, two by held cells (23 and
+    24, outside the area), the base flipped between ~6e-4 and 0 every step: max base < stall_base but
+    StepStats.change stayed ~6e-4 > change_tol. dt is pinned here by this module's own fixed eigsh
+    start (at that HEAD the core one was random), so the case stays the same whatever core picks."""
+    import core.operators
+    from core.tessellation import MeshContext, TessellationOptions, tessellate
+    from core.models import icosphere
+
+    monkeypatch.setattr(core.operators, "largest_eigenvalue", _deterministic_largest_eigenvalue)
+    ctx = MeshContext(*icosphere(4))
+    be = backend(FAST_BACKEND)
+    tess = tessellate(ctx, TessellationOptions(cells=N_CELLS, seed=0), backend=be)
+    ed = TessellationEditor.from_tessellation(tess, be)
     ed.merge([0, 6])
     ed.freeze([9])
     p = ed.context.input_vertices
@@ -802,7 +819,6 @@ def test_insert_after_merge_freeze_line_remove_converges():
 
     ed.seed_line([p[middle(12)].tolist(), p[middle(14)].tolist()])
     ed.remove_cell(17)
-    v = middle(3)
-    assert v == 917
-    ed.insert_seed(v)
+    assert 916 not in seed_vertices(ed) and ed.input_labels[916] == 3
+    ed.insert_seed(916)
     assert_valid(ed)

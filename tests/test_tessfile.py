@@ -30,7 +30,9 @@ def fresh_editor(**settings) -> TessellationEditor:
 
 def free_vertex(ed: TessellationEditor, cell: int) -> int:
     taken = {p for c in ed.cells.values() for p in c.pins}
-    cand = [v for v in np.flatnonzero(ed.input_labels == cell) if v not in taken]
+    frozen = [c for c, cl in ed.cells.items() if cl.frozen]
+    clear = ~np.isin(ed.state.ids[: ed.n_vertices], frozen).any(axis=1)  # no frozen field there
+    cand = [v for v in np.flatnonzero((ed.input_labels == cell) & clear) if v not in taken]
     return int(cand[len(cand) // 2])
 
 
@@ -77,7 +79,8 @@ def test_round_trip_is_bit_identical(edited, saved):
     assert np.array_equal(ed.labels, edited.labels)
     assert cells_dict(ed) == cells_dict(edited)
     assert ed.cell_ids == edited.cell_ids and ed.id_bound == edited.id_bound
-    assert asdict(ed.settings) == asdict(edited.settings) == {"ring": 1, "coarse_vertices_per_cell": 321}
+    assert asdict(ed.settings) == asdict(edited.settings)
+    assert (ed.settings.ring, ed.settings.coarse_vertices_per_cell) == (1, 321)
     assert ed.history == edited.history
     assert [op["op"] for op in ed.history] == ["insert", "merge", "freeze", "seed_line", "remove", "move", "undo"]
     assert ed.context.params.to_dict() == edited.context.params.to_dict()
@@ -95,9 +98,9 @@ def _twin(ed: TessellationEditor) -> TessellationEditor:
 
 def _same_insert(edited, saved):
     loaded, twin = load_tess(saved, backend("numpy")), _twin(edited)
-    v = free_vertex(twin, 20)  # (cell 3 here hits the non-convergence bug, see test_editor.py)
+    v = free_vertex(twin, 20)
     ra, rb = loaded.insert_seed(v), twin.insert_seed(v)
-    assert (ra.active_vertices, ra.active_cells, ra.cells_after) == (rb.active_vertices, rb.active_cells, rb.cells_after)
+    assert ra.to_dict() | {"ms": 0} == rb.to_dict() | {"ms": 0}
     assert cells_dict(loaded) == cells_dict(twin)
     return loaded, twin
 
@@ -109,11 +112,9 @@ def test_loaded_editor_edits_like_the_original(edited, saved):
     assert np.array_equal(loaded.labels, twin.labels)
 
 
-@pytest.mark.xfail(strict=True, reason="BUG: core/operators.py largest_eigenvalue calls scipy eigsh without v0 "
-                   "(random ARPACK start, tol=1e-3), so every MeshContext of the same mesh gets a slightly different "
-                   "GrowthProblem.dt/lambda_max; edits after load_tess are not bit-identical to the same edits in the "
-                   "session that saved the file (and tessellations are not bit-reproducible across runs)")
 def test_loaded_editor_edits_bit_identically(edited, saved):
+    """Regression: largest_eigenvalue started eigsh from a random vector, so every MeshContext of
+    the same mesh had a slightly different dt and edits after a reload drifted from the session's."""
     loaded, twin = _same_insert(edited, saved)
     assert loaded.context.problem.dt == twin.context.problem.dt
     for name in ("ids", "vals", "base"):
@@ -206,7 +207,8 @@ DAMAGE = {
     "truncated to half": (lambda raw: raw[: len(raw) // 2], "not a readable"),
     "last bytes cut": (lambda raw: raw[:-7], "not a readable"),
     "random bytes": (lambda raw: np.random.default_rng(5).bytes(4096), "not a readable"),
-    "npz without header": (lambda raw: _npz(**{k: v for k, v in _arrays(raw).items() if k != "header"}), "not a readable"),
+    "npz without header": (lambda raw: _npz(**{k: v for k, v in _arrays(raw).items() if k != "header"}),
+                           "not a readable"),
     "header not utf-8": (lambda raw: _npz(**(_arrays(raw) | {"header": np.frombuffer(b"\xff\xfe{", np.uint8)})),
                          "not a readable"),
     "header not json": (lambda raw: _npz(**(_arrays(raw) | {"header": np.frombuffer(b"{cells:", np.uint8)})),
@@ -260,7 +262,6 @@ def test_damaged_file_gives_tessera_error(saved, tmp_path, case):
 @pytest.mark.parametrize("case", sorted(DAMAGE_BUGS))
 def test_damaged_file_gives_tessera_error_bugs(saved, tmp_path, case, request):
     damage, why = DAMAGE_BUGS[case]
-    request.applymarker(pytest.mark.xfail(strict=True, reason=_LOAD_BUG.format(why)))
     path = tmp_path / "damaged.tess"
     path.write_bytes(damage(saved.read_bytes()))
     with pytest.raises(TesseraError):

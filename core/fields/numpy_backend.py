@@ -144,10 +144,18 @@ class NumpyBackend:
         is_free_slot[r_k, slot] = ~fr[sel]
         vals_A = np.where(is_free_slot, vals_A * scale[:, None], vals_A)
         new_b = new_b * scale
-        same = ids_A == st.ids[A]
-        change = max(float(np.abs(new_b - bA).max()),
-                     float(np.where(same, np.abs(vals_A - st.vals[A]), 1.0).max()))
+        change = max(float(np.abs(new_b - bA).max()), _slot_change(st.ids[A], st.vals[A], ids_A, vals_A))
         st.ids[A] = ids_A
         st.vals[A] = vals_A
         st.base[A] = new_b
         return StepStats(a, change)
+
+
+def _slot_change(old_ids, old_vals, new_ids, new_vals) -> float:
+    """Largest change of any cell's value between two slot arrays (a cell missing counts as 0)."""
+    match = (new_ids[:, :, None] == old_ids[:, None, :]) & (new_ids[:, :, None] >= 0)
+    old_at_new = (match * old_vals[:, None, :]).sum(axis=2)
+    gone = ~match.any(axis=1) & (old_ids >= 0)
+    return max(float(np.abs(new_vals - old_at_new).max(initial=0.0)),
+               float(np.where(gone, old_vals, 0.0).max(initial=0.0)))
+

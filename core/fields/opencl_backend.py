@@ -122,6 +122,7 @@ class OpenCLBackend:
         movable: np.ndarray | None = None,
         progress: ProgressFn | None = None,
         frozen_cells: np.ndarray | None = None,
+        fixed_steps: int | None = None,
     ) -> GrowthRun:
         cl, mf = self._cl, self._cl.mem_flags
         p = problem.params
@@ -151,18 +152,19 @@ class OpenCLBackend:
         counts = np.array([len(first), 0], dtype=np.int32)
         count_buf = buf(counts)
         work_items = min(((n + 63) // 64) * 64, self._work_items)
-        flags = np.zeros(4, dtype=np.int32)
+        flags = np.zeros(5, dtype=np.int32)
         any_frozen = bool(frozen.any())
         flags_buf = buf(flags)
         real = self.dtype
         b = self._bufs
         scalars = [real(problem.dt), real(p.mu), real(p.penalty), real(0.5 * p.gradient**2), real(p.contact),
-                   real(p.drop_below), real(p.change_tol), real(p.base_tol), real(p.stall_base)]
+                   real(p.drop_below), real(p.change_tol), real(p.base_tol), real(p.stall_base), real(p.stall_change)]
         t0 = time.perf_counter()
         steps, cur, converged = 0, 0, False
         if len(first) == 0:
             converged = True
-        while not converged and steps < p.max_steps:
+        limit = p.max_steps if fixed_steps is None else fixed_steps
+        while not converged and steps < limit:
             check = (steps + 1) % p.check_every == 0
             if check:
                 cl.enqueue_fill_buffer(self.queue, flags_buf, np.int32(0), 0, flags.nbytes)
@@ -178,11 +180,12 @@ class OpenCLBackend:
                 cl.enqueue_copy(self.queue, counts, count_buf)
                 if progress is not None:
                     progress(steps, int(counts[cur]), float(flags[2]))
-                if counts[cur] == 0 or flags[0] == 0 or (flags[1] == 0 and flags[2 if not any_frozen else 3] == 0):
+                settled = (flags[4] == 0 and flags[3] == 0) if any_frozen else (flags[1] == 0 and flags[2] == 0)
+                if counts[cur] == 0 or flags[0] == 0 or settled:
                     converged = True
         self.queue.finish()
         seconds = time.perf_counter() - t0
-        if not converged:
+        if not converged and fixed_steps is None:
             raise TesseraError(
                 f"field growth did not converge in {p.max_steps} steps; the mesh may have regions no "
                 "seed can reach (add seeds there) or very uneven triangles (remesh it)"

@@ -24,9 +24,11 @@ class GrowthParams:
     drop_below : field values below this are trimmed to zero after each step.
     base_tol, change_tol : converged when no base value exceeds base_tol and no field value
         changed by more than change_tol in a step (or when nothing can move any more).
-    stall_base : with frozen cells (active-area regrowth) a little base can be trapped where
-        held cells meet (they cannot absorb it); stationary fields with no base above this
-        count as converged, and the editor hands the rest to the regrown cells.
+    stall_base, stall_change : with frozen cells (active-area regrowth) a little base can be
+        trapped where held cells meet (they cannot absorb it) and a vertex shared by several
+        held cells can creep by tiny amounts forever; no base above stall_base and no change
+        above stall_change count as converged there, and the editor hands the rest of the base
+        to the regrown cells.
     max_steps : a growth that has not converged by then raises an error.
     check_every : steps between convergence checks (the OpenCL backend reads back only then).
     """
@@ -44,6 +46,7 @@ class GrowthParams:
     base_tol: float = 1e-3
     change_tol: float = 1e-5
     stall_base: float = 0.05
+    stall_change: float = 1e-3
     max_steps: int = 20000
     check_every: int = 10
 

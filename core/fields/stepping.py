@@ -54,27 +54,32 @@ def grow_fields(
     movable: np.ndarray | None = None,
     progress: ProgressFn | None = None,
     frozen_cells: np.ndarray | None = None,
+    steps: int | None = None,
 ) -> GrowthRun:
     """Grow ``state`` (not modified) to equilibrium on ``backend``; seeds pinned at 1.
 
     movable : (n,) bool or None; vertices outside it keep their values (active-area editing).
     frozen_cells : (c,) bool or None, indexed by cell id; those cells keep their values
         everywhere while the others and the base share the rest of each vertex.
+    steps : run at most this many steps and return without the convergence requirement
+        (field reversal advances borders by a chosen distance this way).
     Converged when nothing can move (no vertex sees both a cell and the base), or when the
     base layer is below ``base_tol`` everywhere and no value changes by ``change_tol``.
     """
     p = problem.params
     if hasattr(backend, "grow"):
-        return backend.grow(problem, state, pins, movable, progress, frozen_cells)
+        return backend.grow(problem, state, pins, movable, progress, frozen_cells, steps)
     st = backend.to_native(state)
     st.pin(pins)
     n_cells = max(pins.n_cells, int(st.ids.max()) + 1, 0 if frozen_cells is None else len(frozen_cells))
     if frozen_cells is not None and len(frozen_cells) < n_cells:
         frozen_cells = np.r_[frozen_cells, np.zeros(n_cells - len(frozen_cells), dtype=bool)]
     t0 = time.perf_counter()
+    limit = p.max_steps if steps is None else steps
+    fixed = steps is not None
     steps = 0
     converged = False
-    while steps < p.max_steps:
+    while steps < limit:
         stats = backend.step(problem, st, n_cells, movable, frozen_cells)
         if stats.active == 0:
             converged = True
@@ -85,12 +90,13 @@ def grow_fields(
             max_base = float(st.base.max()) if movable is None else float(st.base[movable].max())
             if progress is not None:
                 progress(steps, stats.active, max_base)
-            limit = p.base_tol if frozen_cells is None or not frozen_cells.any() else p.stall_base
-            if max_base <= limit and stats.change < p.change_tol:
+            held = frozen_cells is not None and frozen_cells.any()
+            base_limit, change_limit = (p.stall_base, p.stall_change) if held else (p.base_tol, p.change_tol)
+            if max_base <= base_limit and stats.change < change_limit:
                 converged = True
                 break
     seconds = time.perf_counter() - t0
-    if not converged:
+    if not converged and not fixed:
         raise TesseraError(
             f"field growth did not converge in {p.max_steps} steps; the mesh may have regions no "
             "seed can reach (add seeds there) or very uneven triangles (remesh it)"

@@ -22,7 +22,7 @@
 typedef REAL real;
 
 // The step's arguments; flags: [0] some vertex moved, [1] a change > change_tol,
-// [2] base > base_tol, [3] base > stall_base
+// [2] base > base_tol, [3] base > stall_base, [4] a change > stall_change
 #define STEP_PARAMS \
     __global const int* indptr, __global const int* indices, __global const real* weights, \
     __global const real* degree, __global const real* stiff_degree, __global const real* mass, \
@@ -32,10 +32,11 @@ typedef REAL real;
     __global const int* pinned, __global const uchar* movable, __global const uchar* frozen, \
     const real dt, const real mu, const real penalty, const real half_a2, const real contact, \
     const real drop, const real change_tol, const real base_tol, const real stall_base, \
+    const real stall_change, \
     __global int* flags
 #define STEP_ARGS indptr, indices, weights, degree, stiff_degree, mass, ids, vals, base, ids_new, vals_new, \
     base_new, changed, pinned, movable, frozen, dt, mu, penalty, half_a2, contact, drop, \
-    change_tol, base_tol, stall_base, flags
+    change_tol, base_tol, stall_base, stall_change, flags
 
 static void step_one(const int i, __global const int* worklist, STEP_PARAMS)
 {
@@ -156,13 +157,24 @@ static void step_one(const int i, __global const int* worklist, STEP_PARAMS)
         ids_new[i * K + s] = c;
         vals_new[i * K + s] = x;
         differs |= (c != ids[v * K + s]) | (x != vals[v * K + s]);
-        change = fmax(change, c == ids[v * K + s] ? fabs(x - vals[v * K + s]) : (real)1);
+    }
+    // the largest change of any cell's value (a cell missing counts as 0)
+    for (int s = 0; s < K; ++s) {
+        const int c = ids_new[i * K + s], co = ids[v * K + s];
+        real was = (real)0, now = (real)0;
+        for (int t = 0; t < K; ++t) {
+            if (c >= 0 && ids[v * K + t] == c) was = vals[v * K + t];
+            if (co >= 0 && ids_new[i * K + t] == co) now = vals_new[i * K + t];
+        }
+        if (c >= 0) change = fmax(change, fabs(vals_new[i * K + s] - was));
+        if (co >= 0) change = fmax(change, fabs(vals[v * K + s] - now));
     }
     base_new[i] = nb * scale;
     differs |= base_new[i] != bv;
     changed[i] = (uchar)differs;
     if (differs) flags[0] = 1;
     if (change > change_tol) flags[1] = 1;
+    if (change > stall_change) flags[4] = 1;
     if (nb * scale > base_tol) flags[2] = 1;
     if (nb * scale > stall_base) flags[3] = 1;
 }
