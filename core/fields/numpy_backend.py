@@ -62,8 +62,9 @@ class NumpyBackend:
         return state.astype(np.float64)
 
     def step(self, problem: GrowthProblem, st: FieldState, n_cells: int, movable: np.ndarray | None,
-             frozen_cells: np.ndarray | None = None) -> StepStats:
-        """One step, in place. Returns how many vertices moved and the largest change.
+             frozen_cells: np.ndarray | None = None, measure: bool = True) -> StepStats:
+        """One step, in place. Returns how many vertices moved and the largest change
+        (measured only when ``measure``, else reported as inf: the loop needs it at checks only).
 
         frozen_cells : (n_cells,) bool or None; those cells' values never change (active-area
             editing holds the cells outside the area this way), base and the other cells share
@@ -73,13 +74,19 @@ class NumpyBackend:
         w_self, stencil = self._operators(problem)
         n, K = st.ids.shape
         base = st.base
-        base_near = stencil @ (base > 0).astype(np.float64) > 0
-        cell_near = stencil @ (base < 1).astype(np.float64) > 0
-        act = base_near & cell_near
-        if movable is not None:
-            act &= movable
-        A = np.flatnonzero(act)
+        # only vertices whose stencil changed in the last step can move (the OpenCL work list)
+        moved = getattr(st, "_moved", None)
+        if moved is None:
+            cand = np.arange(n) if movable is None else np.flatnonzero(movable)
+        else:
+            cand = np.unique(stencil[moved].indices)
+            if movable is not None:
+                cand = cand[movable[cand]]
+        sub = stencil[cand]
+        act = (sub @ (base > 0).astype(np.float64) > 0) & (sub @ (base < 1).astype(np.float64) > 0)
+        A = cand[act]
         if len(A) == 0:
+            st._moved = A
             return StepStats(0, 0.0)
         a = len(A)
 
@@ -144,7 +151,10 @@ class NumpyBackend:
         is_free_slot[r_k, slot] = ~fr[sel]
         vals_A = np.where(is_free_slot, vals_A * scale[:, None], vals_A)
         new_b = new_b * scale
-        change = max(float(np.abs(new_b - bA).max()), _slot_change(st.ids[A], st.vals[A], ids_A, vals_A))
+        change = (max(float(np.abs(new_b - bA).max()), _slot_change(st.ids[A], st.vals[A], ids_A, vals_A))
+                  if measure else float("inf"))
+        differs = (ids_A != st.ids[A]).any(axis=1) | (vals_A != st.vals[A]).any(axis=1) | (new_b != bA)
+        st._moved = A[differs]
         st.ids[A] = ids_A
         st.vals[A] = vals_A
         st.base[A] = new_b

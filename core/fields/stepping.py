@@ -43,7 +43,7 @@ class FieldBackend(Protocol):
     def to_native(self, state: FieldState) -> FieldState: ...
 
     def step(self, problem: GrowthProblem, st: FieldState, n_cells: int, movable: np.ndarray | None,
-             frozen_cells: np.ndarray | None = None) -> StepStats: ...
+             frozen_cells: np.ndarray | None = None, measure: bool = True) -> StepStats: ...
 
 
 def grow_fields(
@@ -80,7 +80,8 @@ def grow_fields(
     steps = 0
     converged = False
     while steps < limit:
-        stats = backend.step(problem, st, n_cells, movable, frozen_cells)
+        stats = backend.step(problem, st, n_cells, movable, frozen_cells,
+                             measure=(steps + 1) % p.check_every == 0)
         if stats.active == 0:
             converged = True
             break
