@@ -29,9 +29,9 @@ def test_split_is_conforming_and_keeps_area_and_orientation():
 
 def test_isoline_of_a_plane_is_a_smooth_circle():
     v, f = _sphere()
-    seg = isoline_segments(v, f, v[:, 2], level=0.0)
+    seg = isoline_segments(v, f, v[:, 2], level=1.0)  # off the vertices of the equator
     assert len(seg) > 20
-    assert np.allclose(seg[..., 2], 0.0, atol=1e-6)
+    assert np.allclose(seg[..., 2], 1.0, atol=1e-9)
     # a circle of radius ~50 mm turns 2 pi over its length
     length = np.linalg.norm(seg[:, 0] - seg[:, 1], axis=1).sum()
     assert abs(turning_per_length(seg) - 2 * np.pi / length) < 0.02
