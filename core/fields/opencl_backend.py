@@ -84,7 +84,7 @@ class OpenCLBackend:
         log.info("OpenCL backend on %s", self.device)
 
     def _kernel(self, slots: int):
-        """The (grow_step, commit) kernels for ``slots`` slots per vertex, built once."""
+        """The program for ``slots`` slots per vertex, built once."""
         if slots not in self._programs:
             real = "double" if self.dtype == np.float64 else "float"
             opts = [f"-DK={slots}", f"-DREAL={real}"]
@@ -92,7 +92,7 @@ class OpenCLBackend:
                 prog = self._cl.Program(self.ctx, self._src).build(options=opts)
             except Exception as exc:  # noqa: BLE001
                 raise BackendError(f"OpenCL kernel build failed on {self.device}: {exc}") from exc
-            self._programs[slots] = (self._cl.Kernel(prog, "grow_step"), self._cl.Kernel(prog, "commit"))
+            self._programs[slots] = prog
         return self._programs[slots]
 
     def _upload_problem(self, problem: GrowthProblem) -> None:
@@ -127,7 +127,7 @@ class OpenCLBackend:
         cl, mf = self._cl, self._cl.mem_flags
         p = problem.params
         n, K = state.ids.shape
-        grow_step, commit = self._kernel(K)
+        program = self._kernel(K)
         self._upload_problem(problem)
         st = self.to_native(state)
         st.pin(pins)
@@ -149,7 +149,7 @@ class OpenCLBackend:
         stamp = buf(np.full(n, -1, dtype=np.int32))
         first = np.arange(n, dtype=np.int32) if movable is None else np.flatnonzero(movable).astype(np.int32)
         lists = [buf(np.r_[first, np.zeros(n - len(first), np.int32)]), buf(np.zeros(n, dtype=np.int32))]
-        counts = np.array([len(first), 0], dtype=np.int32)
+        counts = np.array([len(first), 0, 0], dtype=np.int32)
         count_buf = buf(counts)
         work_items = min(((n + 63) // 64) * 64, self._work_items)
         flags = np.zeros(5, dtype=np.int32)
@@ -164,15 +164,24 @@ class OpenCLBackend:
         if len(first) == 0:
             converged = True
         limit = p.max_steps if fixed_steps is None else fixed_steps
+        # the two kernels for each parity of the step, their arguments set once
+        launches = []
+        for c in (0, 1):
+            g = cl.Kernel(program, "grow_step")
+            g.set_args(count_buf, np.int32(c), lists[c], b["indptr"], b["indices"], b["weights"], b["degree"],
+                       b["stiff_degree"], b["mass"], ids, vals, base, *scratch, changed, pin_buf, mov_buf, frozen_buf,
+                       *scalars, flags_buf)
+            k = cl.Kernel(program, "commit")
+            k.set_args(count_buf, np.int32(c), lists[c], b["indptr"], b["indices"], *scratch, changed, ids, vals,
+                       base, stamp, lists[1 - c])
+            launches.append((g, k))
         while not converged and steps < limit:
             check = (steps + 1) % p.check_every == 0
             if check:
                 cl.enqueue_fill_buffer(self.queue, flags_buf, np.int32(0), 0, flags.nbytes)
-            grow_step(self.queue, (work_items,), (64,), count_buf, np.int32(cur), lists[cur], b["indptr"],
-                      b["indices"], b["weights"], b["degree"], b["stiff_degree"], b["mass"], ids, vals, base, *scratch, changed,
-                      pin_buf, mov_buf, frozen_buf, *scalars, flags_buf)
-            commit(self.queue, (work_items,), (64,), count_buf, np.int32(cur), lists[cur], b["indptr"],
-                   b["indices"], *scratch, changed, ids, vals, base, stamp, np.int32(steps), lists[1 - cur])
+            g, k = launches[cur]
+            cl.enqueue_nd_range_kernel(self.queue, g, (work_items,), (64,))
+            cl.enqueue_nd_range_kernel(self.queue, k, (work_items,), (64,))
             cur = 1 - cur
             steps += 1
             if check:

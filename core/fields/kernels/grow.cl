@@ -179,13 +179,14 @@ static void step_one(const int i, __global const int* worklist, STEP_PARAMS)
     if (nb * scale > stall_base) flags[3] = 1;
 }
 
-// Work-items stride over the list (the list's length lives on the device: counts[cur]), so the
-// host launches a fixed number of work-items and never waits for the count between steps.
+// Work-items stride over the list (the list's length lives on the device: counts[cur], and the
+// step's id in counts[2]), so the host launches a fixed number of work-items with arguments
+// set once and never waits for the device between steps.
 __kernel void grow_step(__global int* counts, const int cur, __global const int* worklist, STEP_PARAMS)
 {
     const int count = counts[cur];
     const int stride = get_global_size(0);
-    if (get_global_id(0) == 0) counts[1 - cur] = 0;
+    if (get_global_id(0) == 0) { counts[1 - cur] = 0; counts[2] += 1; }  // counts[2]: step id
     for (int i = get_global_id(0); i < count; i += stride)
         step_one(i, worklist, STEP_ARGS);
 }
@@ -219,9 +220,10 @@ __kernel void commit(
     __global const int* ids_new, __global const real* vals_new, __global const real* base_new,
     __global const uchar* changed,
     __global int* ids, __global real* vals, __global real* base,
-    __global int* stamp, const int step, __global int* next_list)
+    __global int* stamp, __global int* next_list)
 {
     const int count = counts[cur];
+    const int step = counts[2];
     const int stride = get_global_size(0);
     for (int i = get_global_id(0); i < count; i += stride)
         commit_one(i, worklist, indptr, indices, ids_new, vals_new, base_new, changed, ids, vals, base,
