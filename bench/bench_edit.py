@@ -59,16 +59,15 @@ def bench_case(sub: int, backend, inserts: int, others: int, log) -> dict:
     cells = editor.cell_ids
     rm = [editor.remove_cell(int(c)) for c in rng.choice(cells, others, replace=False)]
     movers = [c for c in editor.cell_ids if editor.cells[c].kind == "seed"]
-    mv, pv = [], []
+    mv, pv_first, pv = [], [], []
     for c in rng.choice(movers, others, replace=False):
         own = np.flatnonzero(editor.labels[: ctx.n_input] == c)
-        target = int(rng.choice(own))
-        if target == editor.cells[int(c)].pins[0]:
-            continue
-        t0 = time.perf_counter()
-        editor.preview_move(int(c), target)
-        pv.append((time.perf_counter() - t0) * 1000.0)
-        mv.append(editor.move_seed(int(c), target))
+        drag = [int(x) for x in rng.choice(own, 4, replace=False) if x != editor.cells[int(c)].pins[0]]
+        for k, target in enumerate(drag):  # a drag: several previews, then the move
+            t0 = time.perf_counter()
+            editor.preview_move(int(c), target)
+            (pv_first if k == 0 else pv).append((time.perf_counter() - t0) * 1000.0)
+        mv.append(editor.move_seed(int(c), drag[-1]))
     g = edge_graph(ctx.input_vertices, ctx.input_edges)
     glabels, gdist = graph_voronoi(g, seeds)
     dj = []
@@ -81,18 +80,19 @@ def bench_case(sub: int, backend, inserts: int, others: int, log) -> dict:
             "insert_ms": mean(ins), "insert_active": float(np.mean([r.active_vertices for r in ins])),
             "full_ms": full_ms, "agreement": agreement, "split": split,
             "remove_ms": mean(rm), "move_ms": mean(mv), "preview_ms": float(np.mean(pv)) if pv else float("nan"),
+            "preview_first_ms": float(np.mean(pv_first)) if pv_first else float("nan"),
             "dijkstra_ms": float(np.mean(dj))}
 
 
 def table(rows: list[dict]) -> str:
     out = ["| vertices | backend | inserts | insert ms (active vertices) | full regrowth ms | speed-up | "
-           "remove ms | move ms | drag preview ms | Dijkstra insert ms | agreement | split cells | paper insert / full ms |",
+           "remove ms | move ms | drag preview ms (first / next) | Dijkstra insert ms | agreement | split cells | paper insert / full ms |",
            "|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for r in rows:
         pa, pf = PAPER.get(r["sub"], ("-", "-"))
         out.append(f"| {r['n']:,} | {r['backend']} | {r['inserts']} | {r['insert_ms']:.0f} ({r['insert_active']:,.0f}) | "
                    f"{r['full_ms']:.0f} | {r['full_ms'] / r['insert_ms']:.1f}x | {r['remove_ms']:.0f} | "
-                   f"{r['move_ms']:.0f} | {r['preview_ms']:.1f} | {r['dijkstra_ms']:.2f} | "
+                   f"{r['move_ms']:.0f} | {r['preview_first_ms']:.1f} / {r['preview_ms']:.1f} | {r['dijkstra_ms']:.2f} | "
                    f"{100 * r['agreement']:.2f}% | {r['split']} | {pa} / {pf} |")
     return "\n".join(out)
 
@@ -133,7 +133,7 @@ def main(argv: list[str] | None = None) -> int:
         "to equilibrium on the sub-problem, write-back; labels not included). Full regrowth = growth from "
         "scratch from the final seed set. Agreement = labels after the insertions against that full "
         "regrowth. Drag preview = `preview_move` (graph Voronoi of the move's active area, fields "
-        "untouched). Dijkstra insert = bounded incremental insertion into a graph Voronoi (no band). "
+        "untouched): the first update of a drag (after an edit) and the following ones (3 per drag). Dijkstra insert = bounded incremental insertion into a graph Voronoi (no band). "
         "The paper's numbers are on a Titan Xp GPU.",
         "", table(rows), ""])
     print(text)

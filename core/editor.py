@@ -92,6 +92,7 @@ class TessellationEditor:
         self._undo: list[_Record] = []
         self._redo: list[_Record] = []
         self._labels: np.ndarray | None = None
+        self._version = 0
         self.unsettled = 0
         self.next_id = max(cells, default=-1) + 1 if next_id is None else int(next_id)
 
@@ -100,6 +101,11 @@ class TessellationEditor:
     def from_tessellation(cls, tess: Tessellation, backend, settings: EditSettings | None = None) -> "TessellationEditor":
         cells = {i: Cell([int(v)]) for i, v in enumerate(tess.seeds)}
         return cls(tess.context, tess.state.astype(np.float64), cells, backend, settings)
+
+    def _touch(self) -> None:
+        """The fields or cells changed: drop cached labels and overlap graph."""
+        self._labels = None
+        self._version = getattr(self, "_version", 0) + 1
 
     # ------------------------------------------------------------------ views
     @property
@@ -203,10 +209,16 @@ class TessellationEditor:
         return {int(c) for c in np.unique(ids[ids >= 0])}
 
     def _overlap_graph(self) -> sp.csr_matrix:
-        """Cells whose fields overlap at some vertex: (id_bound, id_bound) boolean csr."""
+        """Cells whose fields overlap at some vertex: (id_bound, id_bound) boolean csr (cached
+        until the fields change; every change of the state goes through _touch)."""
+        cached = getattr(self, "_overlap", None)
+        if cached is not None and cached[0] == self._version:
+            return cached[1]
         phi = self.state.to_sparse(self.id_bound)
         phi.data[:] = 1.0
-        return (phi @ phi.T).tocsr()
+        graph = (phi @ phi.T).tocsr()
+        self._overlap = (self._version, graph)
+        return graph
 
     def _expand(self, cells: set[int], ring: int | None = None) -> set[int]:
         ring = self._ring() if ring is None else ring
@@ -296,7 +308,7 @@ class TessellationEditor:
             active_vertices, active_cells = action()
         except Exception:
             self.state, self.cells, self.next_id = snapshot, cells_before, next_id
-            self._labels = None
+            self._touch()
             raise
         ms = (time.perf_counter() - t0) * 1000.0
         rows = np.flatnonzero((snapshot.ids != self.state.ids).any(axis=1) | (snapshot.vals != self.state.vals).any(axis=1)
@@ -307,12 +319,12 @@ class TessellationEditor:
         self._undo.append(rec)
         self._redo.clear()
         self.history.append(op)
-        self._labels = None
+        self._touch()
         return EditReport(op["op"], round(ms, 3), int(active_vertices), int(active_cells), len(self.cells))
 
     def _apply_rows(self, rows: np.ndarray, values: tuple[np.ndarray, np.ndarray, np.ndarray]) -> None:
         self.state.ids[rows], self.state.vals[rows], self.state.base[rows] = values
-        self._labels = None
+        self._touch()
 
     def undo(self) -> EditReport:
         if not self._undo:
@@ -416,10 +428,12 @@ class TessellationEditor:
         active = self._expand(self._cells_at(np.array([old, v])) | {c})
         verts = np.union1d(self._support(active), [v])
         pins = self.pins(active)
+        if not hasattr(self, "_length_csr"):
+            self._length_csr = self._length_graph().tocsr()
         pv = np.where(pins.cells == c, v, pins.vertices) if self.cells[c].kind == "seed" else pins.vertices
         local = np.full(len(self.context.vertices), -1, dtype=np.int64)
         local[verts] = np.arange(len(verts))
-        graph = self._length_graph()[verts][:, verts]
+        graph = self._length_csr[verts][:, verts]
         keep = local[pv] >= 0
         _, _, src = dijkstra(graph, directed=False, indices=local[pv[keep]], min_only=True, return_predecessors=True)
         owner = np.full(len(verts), -1, dtype=np.int64)
@@ -619,7 +633,7 @@ class TessellationEditor:
                     break
                 active = self._expand(set(moved)) if cells is not None else {c for c in self.cells if not self.cells[c].frozen}
                 verts = self._regrow(active, np.zeros(0, np.int64))
-                self._labels = None
+                self._touch()
                 total_vertices, total_cells = max(total_vertices, len(verts)), max(total_cells, len(active))
             return total_vertices, total_cells
 
