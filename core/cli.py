@@ -186,12 +186,7 @@ def cmd_edit(args) -> int:
     _check_writable(args.output, args.png, args.save)
     ops = _read_ops(args.ops)
     editor = load_tess(args.tess, get_backend(args.backend))
-    reports = []
-    for k, op in enumerate(ops):
-        try:
-            reports.append(editor.apply(op).to_dict())
-        except TesseraError as exc:
-            raise TesseraError(f"edit {k} ({json.dumps(op)[:80]}): {exc}") from exc
+    reports = [r.to_dict() for r in editor.apply_all(ops)]
     if args.output:
         _write_outputs(editor.to_tessellation(), args.output, args.png)
     if args.save:

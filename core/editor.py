@@ -40,6 +40,18 @@ class Cell:
     frozen: bool = False
 
 
+class EditError(ParameterError):
+    """Edit number ``index`` of a list failed (``cause`` says why); no edit of the list was kept."""
+
+    def __init__(self, index: int, op, cause: Exception) -> None:
+        import json
+
+        shown = json.dumps(op, default=str)
+        shown = shown if len(shown) <= 80 else shown[:77] + "..."
+        super().__init__(f"edit {index} ({shown}): {cause}")
+        self.index, self.op, self.cause = index, op, cause
+
+
 @dataclass(frozen=True)
 class EditReport:
     """What an edit did: the fields of ``tessera edit --json``. ms : compute time."""
@@ -645,6 +657,25 @@ class TessellationEditor:
         st = FieldState.empty(len(self.context.vertices), self.state.slots)
         run = grow_fields(self.backend, self.context.problem, st, self.pins())
         return run.state
+
+    def apply_all(self, ops: list[dict]) -> list[EditReport]:
+        """Apply a list of edits as one transaction: if one fails, none is kept.
+
+        The error is an ``EditError`` naming the failing edit's index (``.index``)."""
+        if not isinstance(ops, (list, tuple)):
+            raise ParameterError(f"edits must be a list of objects, got {type(ops).__name__}")
+        saved = (self.state.copy(), copy.deepcopy(self.cells), list(self.history), list(self._undo),
+                 list(self._redo), self.next_id, self.unsettled)
+        reports = []
+        for k, op in enumerate(ops):
+            try:
+                reports.append(self.apply(op))
+            except TesseraError as exc:
+                (self.state, self.cells, self.history, self._undo, self._redo, self.next_id,
+                 self.unsettled) = saved
+                self._touch()
+                raise EditError(k, op, exc) from exc
+        return reports
 
     def apply(self, op: dict) -> EditReport:
         """Apply one JSON edit, e.g. {"op": "insert", "vertex": 123} (see ``OPS``)."""

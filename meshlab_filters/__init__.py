@@ -1,0 +1,27 @@
+"""Tessera's filters for pymeshlab (see docs/meshlab.md).
+
+    import pymeshlab, meshlab_filters as tf
+    ms = pymeshlab.MeshSet(); ms.load_new_mesh("spot.obj")
+    tf.tessellate(ms, cells=30)          # adds layer 'spot_cells': 'cell' attribute, colours, quality
+    tf.edit(ms, ops=[{"op": "remove", "cell": 4}])
+    tf.relax(ms, iterations=2)
+    tf.export_project(ms, "spot.mlp")    # a MeshLab project, one PLY per layer
+
+Importing this package imports pymeshlab, which cannot share a process with FreeCAD.
+"""
+
+from .filters import (CELL_ATTRIBUTE, LAYER_SUFFIX, Session, edit, editor_of, forget, relax, session_of,
+                      tessellate, tessera_layers)
+from .project import export_project, layer_ids, save_layer_ply
+from .registry import (FILTERS, FilterParameterError, FilterSpec, Param, format_filter_list, get_filter, load_all,
+                       tessera_filter)
+from .runner import ScriptError, UnknownFilterError, read_script, run_script
+
+FILTER_NAMES = tuple(load_all())
+
+__all__ = [
+    "CELL_ATTRIBUTE", "FILTERS", "FILTER_NAMES", "FilterParameterError", "FilterSpec", "LAYER_SUFFIX", "Param",
+    "ScriptError", "Session", "UnknownFilterError", "edit", "editor_of", "export_project", "forget",
+    "format_filter_list", "get_filter", "layer_ids", "load_all", "read_script", "relax", "run_script",
+    "save_layer_ply", "session_of", "tessellate", "tessera_filter", "tessera_layers",
+]

@@ -30,7 +30,6 @@ faces were changed by another filter since Tessera wrote it.
 
 from __future__ import annotations
 
-import copy
 import json
 import os
 import sys
@@ -57,7 +56,7 @@ def _import_pymeshlab():
 pymeshlab = _import_pymeshlab()
 
 from core.colors import cell_colors, label_colors  # noqa: E402
-from core.editor import TessellationEditor  # noqa: E402
+from core.editor import EditError, TessellationEditor  # noqa: E402
 from core.errors import MeshError, ParameterError, TesseraError  # noqa: E402
 from core.fields import BACKENDS, get_backend  # noqa: E402
 from core.mesh import SurfaceMesh, from_arrays, mesh_fingerprint  # noqa: E402
@@ -71,6 +70,8 @@ from .registry import FilterParameterError, Param, tessera_filter  # noqa: E402
 LAYER_SUFFIX = "_cells"
 #: the per-vertex custom scalar attribute holding the cell id
 CELL_ATTRIBUTE = "cell"
+#: file suffixes dropped from a layer label to name the layers made from it
+MESH_SUFFIXES = (".obj", ".ply", ".stl", ".off", ".3mf", ".wrl", ".dae", ".ptx", ".vmi", ".gltf", ".glb")
 
 
 @dataclass
@@ -105,9 +106,11 @@ _BACKENDS: dict[str, object] = {}
 )
 def tessellate(ms, *, cells=50, placement="random", lloyd_iters=5, seed=0, backend="auto", save=None) -> dict:
     """Tessellate the current mesh into ``cells`` cells; returns ``tessera tessellate --json``'s
-    summary plus ``mesh`` (the intake report), ``layer`` (the new layer's id) and ``tess``."""
+    summary plus ``mesh`` (the intake report), ``layer`` (the new layer's id) and ``tess``.
+
+    On a Tessera layer (its session intact) the layer is regrown with the new parameters and
+    replaced; on any other layer a new layer ``<label>_cells`` is added and the source hidden."""
     _check_output(ms, "tessellate", "save", save)
-    source_id = ms.current_mesh_id() if ms.mesh_number() else None
     mesh = _current_surface(ms, "tessellate")
     if cells > len(mesh.vertices):
         raise FilterParameterError("tessellate", "cells", f"must be at most the mesh's {len(mesh.vertices)} vertices, "
@@ -120,12 +123,20 @@ def tessellate(ms, *, cells=50, placement="random", lloyd_iters=5, seed=0, backe
         raise FilterParameterError("tessellate", _flag_name(str(exc)), str(exc)) from exc
     tess = _core_tessellate(MeshContext(mesh.vertices, mesh.faces), options, backend=engine)
     editor = TessellationEditor.from_tessellation(tess, engine)
-    source = ms.current_mesh()
-    label = source.label()
-    layer = _write_layer(ms, editor, tess, label + LAYER_SUFFIX, replace=None, matrix=source.transform_matrix())
-    session = _SESSIONS.setdefault(ms, {})
-    session[layer] = Session(editor, _layer_fingerprint(ms.current_mesh()), label, mesh.report.to_dict())
-    ms.set_mesh_visibility(source_id, False)
+    current = ms.current_mesh()
+    sessions = _SESSIONS.setdefault(ms, {})
+    previous = sessions.get(ms.current_mesh_id())
+    if previous is not None and _layer_fingerprint(current) == previous.fingerprint:
+        replace, source, label = ms.current_mesh_id(), previous.source, current.label()
+    else:
+        replace, source, label = None, current.label(), layer_stem(current.label()) + LAYER_SUFFIX
+    hide = ms.current_mesh_id()
+    layer = _write_layer(ms, editor, tess, label, replace=replace, matrix=current.transform_matrix())
+    if replace is not None:
+        sessions.pop(replace, None)
+    else:
+        ms.set_mesh_visibility(hide, False)
+    sessions[layer] = Session(editor, _layer_fingerprint(ms.current_mesh()), source, mesh.report.to_dict())
     out = tess.summary()
     out["mesh"] = mesh.report.to_dict()
     out["layer"] = layer
@@ -213,21 +224,18 @@ def _run_edits(ms, fname: str, ops: list, *, tess, save, backend: str, blame: st
     if not ops and tess is None:
         return {"ops": [], "cells": len(editor.cells), "cell_ids": editor.cell_ids, "layer": replace,
                 "tess": _save(editor, save)}
-    snapshot = _snapshot(editor)
-    reports = []
-    for k, op in enumerate(ops):
-        try:
-            reports.append(editor.apply(op).to_dict())
-        except TesseraError as exc:
-            _restore(editor, snapshot)
-            shown = json.dumps(op, default=str)
-            shown = shown if len(shown) <= 80 else shown[:77] + "..."
-            if isinstance(exc, ParameterError):
-                detail = f"item {k} ({shown}): {exc}" if blame == "ops" else str(exc)
-                raise FilterParameterError(fname, blame, detail + "; no edit was kept") from exc
-            raise TesseraError(f"{fname}: edit {k} ({shown}) failed: {exc}; no edit was kept") from exc
+    try:
+        reports = [r.to_dict() for r in editor.apply_all(ops)]
+    except EditError as err:
+        exc, k = err.cause, err.index
+        shown = json.dumps(err.op, default=str)
+        shown = shown if len(shown) <= 80 else shown[:77] + "..."
+        if isinstance(exc, ParameterError):
+            detail = f"item {k} ({shown}): {exc}" if blame == "ops" else str(exc)
+            raise FilterParameterError(fname, blame, detail + "; no edit was kept") from exc
+        raise TesseraError(f"{fname}: edit {k} ({shown}) failed: {exc}; no edit was kept") from exc
     matrix = ms.current_mesh().transform_matrix()
-    label = ms.current_mesh().label() if replace is not None else ms.current_mesh().label() + LAYER_SUFFIX
+    label = ms.current_mesh().label() if replace is not None else layer_stem(ms.current_mesh().label()) + LAYER_SUFFIX
     hide = None if replace is not None else ms.current_mesh_id()
     layer = _write_layer(ms, editor, editor.to_tessellation(), label, replace=replace, matrix=matrix)
     sessions = _SESSIONS.setdefault(ms, {})
@@ -239,25 +247,6 @@ def _run_edits(ms, fname: str, ops: list, *, tess, save, backend: str, blame: st
         ms.set_mesh_visibility(hide, False)
     return {"ops": reports, "cells": len(editor.cells), "cell_ids": editor.cell_ids, "layer": layer,
             "tess": _save(editor, save)}
-
-
-def _snapshot(editor: TessellationEditor) -> dict:
-    """Everything an edit changes, to put back when a later edit of the same call fails."""
-    state = {k: v for k, v in vars(editor).items()}
-    state["state"] = editor.state.copy()
-    state["cells"] = copy.deepcopy(editor.cells)
-    for key in ("history", "_undo", "_redo"):
-        if key in state:
-            state[key] = list(state[key])
-    return state
-
-
-def _restore(editor: TessellationEditor, snapshot: dict) -> None:
-    for key in [k for k in vars(editor) if k not in snapshot]:
-        delattr(editor, key)  # caches made since (a tree, graphs) are rebuilt on demand
-    for key, value in snapshot.items():
-        setattr(editor, key, value)
-    editor._labels = None
 
 
 # ---------------------------------------------------------------------------------- layers
@@ -289,6 +278,14 @@ def _write_layer(ms, editor: TessellationEditor, tess: Tessellation, label: str,
     if not visible:
         ms.set_mesh_visibility(layer, False)
     return layer
+
+
+def layer_stem(label: str) -> str:
+    """A layer label without mesh-file suffixes: 'spot.obj' -> 'spot'."""
+    stem = label
+    while Path(stem).suffix.lower() in MESH_SUFFIXES and len(stem) > len(Path(stem).suffix):
+        stem = stem[: -len(Path(stem).suffix)]
+    return stem
 
 
 def _layer_fingerprint(mesh) -> str:

@@ -29,7 +29,7 @@ import numpy as np
 from core.errors import ParameterError
 
 #: modules whose import registers filters, in listing order
-FILTER_MODULES = ("meshlab_filters.filters",)
+FILTER_MODULES = ("meshlab_filters.filters", "meshlab_filters.project")
 
 _NO_DEFAULT = inspect.Parameter.empty
 
@@ -44,6 +44,7 @@ class FilterParameterError(ParameterError):
     def __init__(self, filter_name: str, parameter: str, detail: str) -> None:
         self.filter = filter_name
         self.parameter = parameter
+        self.detail = detail
         super().__init__(f"{filter_name}: parameter '{parameter}' {detail}")
 
 
@@ -208,7 +209,7 @@ def tessera_filter(description: str, *params: Param, name: str | None = None, ca
             unknown = [k for k in kwargs if k not in declared]
             if unknown:
                 raise FilterParameterError(fname, unknown[0], f"is not a parameter of {fname}"
-                                           f"{_close(unknown[0], names)}; its parameters: {', '.join(names)}")
+                                           f"{_close(unknown[0], names) or '.'} Its parameters: {', '.join(names)}")
             try:
                 bound = sig.bind(ms, *args, **kwargs)
             except TypeError as exc:
