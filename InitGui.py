@@ -21,8 +21,16 @@ class TesseraWorkbench(FreeCADGui.Workbench):
         # package.xml's workbench <icon> replaces this one when FreeCAD loads the addon
         # from a Mod folder; this keeps the icon when it is registered any other way.
         from freecad_workbench import paths
+        from freecad_workbench.gui import observer
 
         self.__class__.Icon = paths.ICON_PATH
+        # Documents made headless get their view providers when opened (cheap: FreeCAD only).
+        try:
+            observer.install()
+        except Exception as exc:  # never block the workbench from loading
+            import FreeCAD
+
+            FreeCAD.Console.PrintWarning(f"Tessera: document observer not installed: {exc}\n")
 
     def Initialize(self):
         """Register commands, toolbars and menus (runs on first activation)."""

@@ -9,14 +9,16 @@ Layout, following FreeCAD's Draft module (grow it along these lines):
 - ``freecad_workbench.paths``: file locations (icons, ``package.xml``); no FreeCAD needed.
 - ``freecad_workbench.freecad_import``: import FreeCAD from a plain interpreter (tests, scripts).
 - ``freecad_workbench.install_addon``: link the checkout into the user's ``Mod`` folder.
-- ``freecad_workbench.api`` (to come): headless ``make_*()`` functions that create document
-  objects; usable from ``freecadcmd`` and macros. They attach view providers only when
-  ``FreeCAD.GuiUp``.
-- ``freecad_workbench.features`` (to come): FeaturePython proxies (state in properties, never
-  renamed once documents exist); they call into ``core`` and never import ``FreeCADGui``.
-- ``freecad_workbench.gui``: GUI-only code (commands, view providers, task panels). Imported only
-  from ``InitGui.py`` or behind ``if FreeCAD.GuiUp:``, because headless ``FreeCADGui`` has no
-  ``addCommand``.
+- ``freecad_workbench.api``: headless ``make_*()`` functions that create document objects
+  (``make_tessellation``) and edit them (``apply_edits``); usable from ``freecadcmd``, macros
+  and plain Python. They attach view providers only when ``FreeCAD.GuiUp``.
+- ``freecad_workbench.features``: FeaturePython proxies (state in properties, never renamed once
+  documents exist); they call into ``core`` and never import ``FreeCADGui``.
+- ``freecad_workbench.gui``: GUI-only code (commands, view providers, task panels, a document
+  observer). Imported only from ``InitGui.py`` or behind ``if FreeCAD.GuiUp:``, because headless
+  ``FreeCADGui`` has no ``addCommand``.
+
+See ``docs/freecad.md`` for the user's side.
 
 Importing this package is cheap and needs neither FreeCAD nor numpy.
 """

@@ -39,14 +39,60 @@ class AboutCommand:
         QtGui.QMessageBox.information(FreeCADGui.getMainWindow(), "About Tessera", text)
 
 
+def selected_meshes() -> List:
+    """Selected mesh objects (``Mesh::Feature`` and derived), Tessera's own results excluded."""
+    from freecad_workbench import api
+
+    found = []
+    for obj in FreeCADGui.Selection.getSelection():
+        if obj.isDerivedFrom("Mesh::Feature") and not api.is_tessellation(obj):
+            found.append(obj)
+    return found
+
+
+class TessellateCommand:
+    """Grow cells on the selected mesh: opens the Tessellate task panel."""
+
+    def GetResources(self) -> Dict[str, str]:
+        return {
+            "Pixmap": paths.icon("Tessera_Tessellate"),
+            "MenuText": "Tessellate mesh",
+            "ToolTip": "Grow Voronoi-like cells on the selected mesh object (select a mesh "
+                       "first; Mesh Design can mesh a Part shape)",
+        }
+
+    def IsActive(self) -> bool:
+        try:
+            return FreeCAD.ActiveDocument is not None and bool(selected_meshes())
+        except Exception:
+            return False
+
+    def Activated(self) -> None:
+        try:
+            meshes = selected_meshes()
+            if not meshes:
+                FreeCAD.Console.PrintError("Tessera: select a mesh object to tessellate\n")
+                return
+            if len(meshes) > 1:
+                FreeCAD.Console.PrintWarning(f"Tessera: {len(meshes)} meshes selected; "
+                                             f"tessellating {meshes[0].Label}\n")
+            from freecad_workbench.gui import task_tessellate
+
+            task_tessellate.show(source=meshes[0])
+        except Exception as exc:  # never an exception dialog: one line in the Report view
+            FreeCAD.Console.PrintError(f"Tessera: Tessellate failed: {type(exc).__name__}: "
+                                       f"{' '.join(str(exc).split())}\n")
+
+
 #: Command name -> command class. Names are public API (macros, toolbars): never rename one.
 COMMANDS: Dict[str, type] = {
+    "Tessera_Tessellate": TessellateCommand,
     "Tessera_About": AboutCommand,
 }
 
 #: Commands shown in the workbench toolbar and menu, in order (``"Separator"`` allowed).
-TOOLBAR: List[str] = ["Tessera_About"]
-MENU: List[str] = ["Tessera_About"]
+TOOLBAR: List[str] = ["Tessera_Tessellate", "Separator", "Tessera_About"]
+MENU: List[str] = ["Tessera_Tessellate", "Separator", "Tessera_About"]
 
 
 def register() -> List[str]:
