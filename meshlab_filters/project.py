@@ -24,16 +24,14 @@ first and the project last, so a project never names a missing or half-written f
 
 from __future__ import annotations
 
-import contextlib
 import os
 import re
-import tempfile
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
-from core.atomic import write_text
+from core.atomic import atomic_path, write_text
 
 from .filters import layer_stem
 from .registry import FilterParameterError, Param, tessera_filter
@@ -97,19 +95,8 @@ def save_layer_ply(ms, layer: int, path: str | os.PathLike) -> Path:
                "save_textures": False}
     # custom attributes are save options named __ca_vs__<name> (vertex scalar), __ca_vp__ (point), ...
     options |= {k: True for k in ms.filter_parameter_values("ply") if k.startswith("__ca_")}
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=".ply", dir=path.parent)
-    os.close(fd)
-    try:
-        ms.save_current_mesh(tmp, **options)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise
+    with atomic_path(path, suffix=".ply") as tmp:
+        ms.save_current_mesh(str(tmp), **options)
     return path
 
 

@@ -87,7 +87,24 @@ def report_error(obj, message: str, status_property: str = "Status") -> str:
     return line
 
 
-class FeatureProxy:
+class Stateless:
+    """A proxy that keeps no state of its own (it all lives in properties): FreeCAD 0.20 calls
+    __getstate__/__setstate__ on save and load, 1.x dumps/loads."""
+
+    def __getstate__(self) -> None:
+        return None
+
+    def __setstate__(self, state) -> None:
+        return None
+
+    def dumps(self) -> None:
+        return None
+
+    def loads(self, state) -> None:
+        return None
+
+
+class FeatureProxy(Stateless):
     """Base of Tessera's FeaturePython proxies.
 
     Subclasses set :attr:`Type` and :attr:`PROPERTIES` and implement ``execute``. ``__init__``
@@ -110,18 +127,6 @@ class FeatureProxy:
     def onChanged(self, obj, prop: str) -> None:  # noqa: D401 - FreeCAD hook
         pass
 
-    # -- no proxy state: FreeCAD 0.20 calls __getstate__/__setstate__, 1.x dumps/loads ------
-    def __getstate__(self) -> None:
-        return None
-
-    def __setstate__(self, state) -> None:
-        return None
-
-    def dumps(self) -> None:
-        return None
-
-    def loads(self, state) -> None:
-        return None
 
 
 def proxy_of(obj, type_name: Optional[str] = None):

@@ -18,9 +18,10 @@ import FreeCAD
 import FreeCADGui
 
 from freecad_workbench import paths
+from freecad_workbench.features.base import Stateless
 
 
-class ViewProviderTessellation:
+class ViewProviderTessellation(Stateless):
     """Per-cell colours, the source mesh as child in the tree, double-click to edit."""
 
     def __init__(self, vobj) -> None:
@@ -84,18 +85,6 @@ class ViewProviderTessellation:
             vobj.Coloring = True
         return matches
 
-    # -- no proxy state ---------------------------------------------------------------------
-    def __getstate__(self) -> None:
-        return None
-
-    def __setstate__(self, state) -> None:
-        return None
-
-    def dumps(self) -> None:
-        return None
-
-    def loads(self, state) -> None:
-        return None
 
 
 def attach_missing(doc=None) -> int:
