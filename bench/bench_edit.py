@@ -62,7 +62,9 @@ def bench_case(sub: int, backend, inserts: int, others: int, log) -> dict:
     mv, pv_first, pv = [], [], []
     for c in rng.choice(movers, others, replace=False):
         own = np.flatnonzero(editor.labels[: ctx.n_input] == c)
-        drag = [int(x) for x in rng.choice(own, 4, replace=False) if x != editor.cells[int(c)].pins[0]]
+        drag = [int(x) for x in rng.choice(own, min(4, len(own)), replace=False) if x != editor.cells[int(c)].pins[0]]
+        if not drag:
+            continue
         for k, target in enumerate(drag):  # a drag: several previews, then the move
             t0 = time.perf_counter()
             editor.preview_move(int(c), target)

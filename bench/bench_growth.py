@@ -43,6 +43,7 @@ import scipy.sparse as sp
 from scipy.sparse.csgraph import dijkstra
 from scipy.spatial import SphericalVoronoi
 
+from bench.common import replace_section
 from core import operators as ops
 from core.fields import get_backend
 from core.models import icosphere
@@ -51,8 +52,6 @@ from core.tessellation import MeshContext, grow_from_seeds
 ROOT = Path(__file__).resolve().parent.parent
 BENCHMARKS = ROOT / "BENCHMARKS.md"
 SECTION = "## Growth (tessellate)"
-HEADER = ("# Tessera benchmarks\n\nMeasured numbers, one section per benchmark script; each section "
-          "names the command that produced it and the machine it ran on.\n")
 
 SEED = 20240611          # numpy seed of the random seed vertices
 RADIUS = 50.0            # icosphere radius, mm
@@ -467,23 +466,7 @@ def render(cases: list[dict], info: dict, command: str, date: str, load: tuple) 
 
 def write_section(text: str, path: Path = BENCHMARKS) -> None:
     """Replace (or append) the Growth section of ``path``, leaving other sections alone."""
-    old = path.read_text() if path.exists() else HEADER
-    start = old.find(SECTION)
-    if start < 0:
-        new = old.rstrip("\n") + "\n\n" + text
-    else:
-        nxt = old.find("\n## ", start + len(SECTION))
-        tail = "" if nxt < 0 else old[nxt + 1:]
-        new = old[:start] + text + ("\n" + tail if tail else "")
-    fd, tmp = tempfile.mkstemp(prefix=".BENCHMARKS.", suffix=".md", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w") as fh:
-            fh.write(new)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    replace_section(SECTION, text, path)
 
 
 # ----------------------------------------------------------------------------- main

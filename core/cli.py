@@ -240,17 +240,23 @@ def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                         format="tessera: %(message)s", stream=sys.stderr)
     commands = {"tessellate": cmd_tessellate, "edit": cmd_edit, "demo": cmd_demo, "info": cmd_info, "devices": cmd_devices}
+    return run_reporting_errors("tessera", lambda: commands[args.command](args))
+
+
+def run_reporting_errors(prog: str, action) -> int:
+    """Run ``action() -> int``; a user's error (TesseraError, a missing optional package, a file
+    that cannot be written) becomes one line ``PROG: error: ...`` on stderr and exit code 2."""
     try:
-        return commands[args.command](args)
-    except TesseraError as exc:
-        print(f"tessera: error: {exc}", file=sys.stderr)
+        return action()
+    except (TesseraError, ImportError) as exc:
+        print(f"{prog}: error: {' '.join(str(exc).split())}", file=sys.stderr)
         return 2
     except OSError as exc:
         where = f"{exc.filename}: " if exc.filename else ""
-        print(f"tessera: error: {where}{exc.strerror or exc}", file=sys.stderr)
+        print(f"{prog}: error: {where}{exc.strerror or exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print("tessera: interrupted", file=sys.stderr)
+        print(f"{prog}: interrupted", file=sys.stderr)
         return 130
 
 

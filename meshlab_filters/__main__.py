@@ -132,25 +132,17 @@ def _enable_faulthandler() -> None:
 def main(argv: list[str] | None = None) -> int:
     _enable_faulthandler()
     args = _parser().parse_args(None if argv is None else [str(a) for a in argv])
-    from core.errors import TesseraError
+    from core.cli import run_reporting_errors
 
-    try:
+    def action() -> int:
         if args.list is not None:
             return _list(args.list)
         if args.command == "run":
             return _run(args)
         _parser().error("give --list or a command (run)")
-    except (TesseraError, ImportError) as exc:
-        print(f"{PROG}: error: {' '.join(str(exc).split())}", file=sys.stderr)
         return 2
-    except OSError as exc:
-        where = f"{exc.filename}: " if exc.filename else ""
-        print(f"{PROG}: error: {where}{exc.strerror or exc}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print(f"{PROG}: interrupted", file=sys.stderr)
-        return 130
-    return 0
+
+    return run_reporting_errors(PROG, action)
 
 
 if __name__ == "__main__":

@@ -69,3 +69,27 @@ def sphere_voronoi_labels(vertices: np.ndarray, seeds: np.ndarray) -> np.ndarray
     """Exact spherical Voronoi: the seed nearest by angle. vertices : (n, 3) centred sphere."""
     x = vertices / np.linalg.norm(vertices, axis=1, keepdims=True)
     return np.argmax(x @ x[seeds].T, axis=1)
+
+
+# an independent reader (not core's), so tests check what was written
+_PLY_TYPES = {"char": "i1", "uchar": "u1", "short": "<i2", "ushort": "<u2", "int": "<i4", "uint": "<u4",
+              "float": "<f4", "double": "<f8", "int8": "i1", "uint8": "u1", "int32": "<i4", "float32": "<f4",
+              "float64": "<f8"}
+
+
+def read_ply_vertices(path: Path) -> np.ndarray:
+    """The vertex element of a binary little-endian PLY as a structured array (scalar properties)."""
+    data = Path(path).read_bytes()
+    end = data.index(b"end_header\n") + len(b"end_header\n")
+    header = data[:end].decode("ascii").splitlines()
+    assert "format binary_little_endian 1.0" in header
+    n, props, in_vertex = 0, [], False
+    for line in header:
+        parts = line.split()
+        if parts[0] == "element":
+            in_vertex = parts[1] == "vertex"
+            n = int(parts[2]) if in_vertex else n
+        elif parts[0] == "property" and in_vertex:
+            assert parts[1] != "list", "list properties on vertices are not expected"
+            props.append((parts[2], _PLY_TYPES[parts[1]]))
+    return np.frombuffer(data, dtype=np.dtype(props), count=n, offset=end)

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import backend
+from conftest import backend, read_ply_vertices
 
 from core.cli import main
 from core.models import icosphere
@@ -21,28 +21,9 @@ from core.tessfile import load_tess
 N_CELLS = 16
 REPORT_FIELDS = {"op", "ms", "active_vertices", "active_cells", "cells_after"}
 
-_PLY_TYPES = {"char": "i1", "uchar": "u1", "short": "<i2", "ushort": "<u2", "int": "<i4", "uint": "<u4",
-              "int8": "i1", "uint8": "u1", "int16": "<i2", "uint16": "<u2", "int32": "<i4", "uint32": "<u4",
-              "float": "<f4", "float32": "<f4", "double": "<f8", "float64": "<f8"}
-
-
 def ply_cells(path: Path) -> np.ndarray:
     """The per-vertex 'cell' property of a binary little-endian PLY."""
-    data = path.read_bytes()
-    end = data.index(b"end_header\n") + len(b"end_header\n")
-    header = data[:end].decode("ascii").splitlines()
-    assert "format binary_little_endian 1.0" in header
-    n, props, in_vertex = 0, [], False
-    for line in header:
-        parts = line.split()
-        if parts[0] == "element":
-            in_vertex = parts[1] == "vertex"
-            if in_vertex:
-                n = int(parts[2])
-        elif parts[0] == "property" and in_vertex:
-            props.append((parts[2], _PLY_TYPES[parts[1]]))
-    vertex = np.frombuffer(data, dtype=np.dtype(props), count=n, offset=end)
-    return vertex["cell"].astype(np.int64)
+    return read_ply_vertices(path)["cell"].astype(np.int64)
 
 
 def run(capsys, *argv) -> tuple[int, str, str]:

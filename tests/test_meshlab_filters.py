@@ -20,7 +20,7 @@ pymeshlab = pytest.importorskip("pymeshlab", reason="pymeshlab is not installed 
                                 "the MeshLab filters need it")
 
 import meshlab_filters as tf  # noqa: E402
-from conftest import shared_model_path  # noqa: E402
+from conftest import read_ply_vertices, shared_model_path  # noqa: E402
 from core.errors import MeshError, TesseraError  # noqa: E402
 from core.mesh import from_arrays  # noqa: E402
 from core.models import icosphere  # noqa: E402
@@ -28,27 +28,6 @@ from meshlab_filters.__main__ import main as filters_main  # noqa: E402
 from meshlab_filters.registry import FilterParameterError  # noqa: E402
 
 N_CELLS = 20
-_PLY_TYPES = {"char": "i1", "uchar": "u1", "short": "<i2", "ushort": "<u2", "int": "<i4", "uint": "<u4",
-              "float": "<f4", "double": "<f8", "int8": "i1", "uint8": "u1", "int32": "<i4", "float32": "<f4",
-              "float64": "<f8"}
-
-
-def read_ply_vertices(path: Path) -> np.ndarray:
-    """The vertex element of a binary little-endian PLY as a structured array (scalar properties)."""
-    data = Path(path).read_bytes()
-    end = data.index(b"end_header\n") + len(b"end_header\n")
-    header = data[:end].decode("ascii").splitlines()
-    assert "format binary_little_endian 1.0" in header
-    n, props, in_vertex = 0, [], False
-    for line in header:
-        parts = line.split()
-        if parts[0] == "element":
-            in_vertex = parts[1] == "vertex"
-            n = int(parts[2]) if in_vertex else n
-        elif parts[0] == "property" and in_vertex:
-            assert parts[1] != "list", "list properties on vertices are not expected"
-            props.append((parts[2], _PLY_TYPES[parts[1]]))
-    return np.frombuffer(data, dtype=np.dtype(props), count=n, offset=end)
 
 
 def meshset(path: Path) -> "pymeshlab.MeshSet":
