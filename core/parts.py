@@ -84,3 +84,76 @@ def shell_solids(tess: Tessellation, retraction: Retraction, thickness: float) -
                                "than the surface's radius of curvature there")
         parts.append(Part(f"shell_{cell:03d}", v, f, cell, check.volume))
     return parts
+
+
+@dataclass(frozen=True)
+class DecomposeParams:
+    """Decomposition parameters, mm (defaults for MJF PA12: walls >= 0.6-0.9 mm, mating gap >= 0.4 mm).
+
+    border : skeleton width between two shells at the surface
+    shell : shell thickness
+    steps : staircase steps under the top layer (0: a mould-like flat inlay)
+    rise : thickness of each step
+    inlay : how much further each step reaches under the shell
+    clearance : gap between a shell and the skeleton, sideways and below
+    """
+
+    border: float = 4.0
+    shell: float = 1.0
+    steps: int = 2
+    rise: float = 1.0
+    inlay: float = 1.5
+    clearance: float = 0.4
+
+    def __post_init__(self) -> None:
+        for name in ("border", "shell", "rise", "inlay"):
+            if not getattr(self, name) > 0:
+                raise TesseraError(f"--{name} must be > 0 mm, got {getattr(self, name)}")
+        if self.clearance < 0:
+            raise TesseraError(f"--clearance must be >= 0 mm, got {self.clearance}")
+        if not isinstance(self.steps, (int, np.integer)) or self.steps < 0:
+            raise TesseraError(f"--steps must be an integer >= 0, got {self.steps}")
+        if self.steps and self.inlay <= self.clearance:
+            raise TesseraError(f"--inlay {self.inlay} mm must exceed --clearance {self.clearance} mm, or the steps "
+                               "would not reach under the shells")
+
+
+def _band_patch(tess: Tessellation, retraction: Retraction):
+    """The skeleton band of a retraction: (split mesh, faces above the base = 0.5 isoline)."""
+    ctx = tess.context
+    split = split_by_level(ctx.vertices, ctx.faces, retraction.state.base - 0.5)
+    return split, split.faces[split.above]
+
+
+def skeleton_solid(tess: Tessellation, backend, params: DecomposeParams) -> Part:
+    """The skeleton: its top layer (the band of width ``border``, from the surface down to the
+    shell's bottom plus clearance) and ``steps`` layers below, each reaching ``inlay`` further
+    under the shells, unioned into one closed solid (manifold3d)."""
+    import manifold3d as m3d
+
+    from .reversal import retract
+
+    depth0 = params.shell + params.clearance
+    # consecutive layers overlap a little in depth, so that their union is one solid although
+    # their patches come from different cuts (their offset surfaces differ by float noise)
+    overlap = 0.1 * min(params.rise, depth0)
+    layers = [(params.border, 0.0, depth0)]
+    for k in range(1, params.steps + 1):
+        top = depth0 + (k - 1) * params.rise
+        layers.append((params.border + 2 * k * params.inlay, top - overlap, top + params.rise))
+    solids = []
+    for width, top, bottom in layers:
+        r = retract(tess, backend, width)
+        split, faces = _band_patch(tess, r)
+        normals = vertex_normals(split.vertices, split.faces)
+        v, f = slab(split.vertices, faces, normals, top, bottom)
+        solids.append(m3d.Manifold(m3d.Mesh(vert_properties=v.astype(np.float32), tri_verts=f.astype(np.uint32))))
+    union = m3d.Manifold.batch_boolean(solids, m3d.OpType.Add) if len(solids) > 1 else solids[0]
+    # the union can leave zero-volume slivers where layer walls nearly coincide: drop them
+    pieces = [piece for piece in union.decompose() if piece.volume() > 1e-6]
+    union = m3d.Manifold.compose(pieces) if pieces else union
+    if union.status() != m3d.Error.NoError or union.is_empty():
+        raise TesseraError(f"the skeleton is not a closed solid ({union.status()})")
+    mesh = union.to_mesh()
+    return Part("skeleton", np.asarray(mesh.vert_properties[:, :3], dtype=np.float64),
+                np.asarray(mesh.tri_verts, dtype=np.int64), -1, float(union.volume()))

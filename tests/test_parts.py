@@ -57,3 +57,39 @@ def test_bad_thickness_is_refused(decomposition):
         shell_solids(tess, r, 0.0)
     with pytest.raises(TesseraError, match="radius of curvature"):
         shell_solids(tess, r, 120.0)
+
+
+@pytest.fixture(scope="module")
+def skeleton(decomposition):
+    from core.parts import DecomposeParams, skeleton_solid
+
+    tess, _ = decomposition
+    params = DecomposeParams(border=4.0, shell=1.0, steps=2, rise=1.0, inlay=1.5, clearance=0.4)
+    return params, _manifold(skeleton_solid(tess, backend("numpy"), params))
+
+
+def test_skeleton_is_one_closed_solid(skeleton):
+    _, solid = skeleton
+    assert solid.status() == m3d.Error.NoError and solid.volume() > 0
+    assert len(solid.decompose()) == 1, "the skeleton is one piece"
+
+
+@pytest.mark.xfail(strict=True, reason="KNOWN GAP: the shell footprint (retraction to border + 2 clearance) and the "
+                   "skeleton's top layer (retraction to border) come from separate retractions whose widths overshoot "
+                   "by up to ~1 mm unevenly, so the clearance between them is not guaranteed and a shell can touch "
+                   "the skeleton (0.04 mm^3 here); the fix is to derive both from one retraction plus an exact "
+                   "geodesic offset of its isoline")
+def test_skeleton_does_not_overlap_the_shells(decomposition, skeleton):
+    tess, _ = decomposition
+    params, solid = skeleton
+    shells = shell_solids(tess, retract(tess, backend("numpy"), params.border + 2 * params.clearance), params.shell)
+    for p in shells:
+        assert (solid ^ _manifold(p)).volume() < 1e-6, p.name
+
+
+def test_decompose_parameters_are_checked_before_work():
+    from core.parts import DecomposeParams
+
+    for bad in ({"shell": 0}, {"border": -1}, {"steps": -1}, {"clearance": -0.1}, {"inlay": 0.3, "clearance": 0.4}):
+        with pytest.raises(TesseraError):
+            DecomposeParams(**bad)
