@@ -310,7 +310,7 @@ class TessellationEditor:
         return self._adj
 
     # ------------------------------------------------------------------ recording
-    def _edit(self, op: dict, rows_hint: np.ndarray, action) -> EditReport:
+    def _edit(self, op: dict, action) -> EditReport:
         """Run ``action`` (which changes state rows and cells) as one undoable edit."""
         cells_before = copy.deepcopy(self.cells)
         snapshot = self.state.copy()
@@ -381,7 +381,7 @@ class TessellationEditor:
             verts = self._regrow(active | {new}, pins, cleared_cells=covered)
             return len(verts), len(active) + 1
 
-        return self._edit(op, pins, action)
+        return self._edit(op, action)
 
     def insert_seed(self, vertex: int) -> EditReport:
         """A new cell seeded at ``vertex``."""
@@ -402,7 +402,7 @@ class TessellationEditor:
             verts = self._regrow(neighbours, np.zeros(0, np.int64), cleared_cells={c})
             return len(verts), len(neighbours)
 
-        return self._edit({"op": "remove", "cell": c}, np.zeros(0, np.int64), action)
+        return self._edit({"op": "remove", "cell": c}, action)
 
     def move_seed(self, cell: int, vertex: int) -> EditReport:
         """Move a single-seed cell's seed to ``vertex`` (the cell keeps its id)."""
@@ -427,7 +427,7 @@ class TessellationEditor:
             verts = self._regrow(active, np.array([v]))
             return len(verts), len(active)
 
-        return self._edit({"op": "move", "cell": c, "vertex": v}, np.array([v]), action)
+        return self._edit({"op": "move", "cell": c, "vertex": v}, action)
 
     def preview_move(self, cell: int, vertex: int) -> tuple[np.ndarray, np.ndarray]:
         """Cheap drag feedback: graph-Voronoi labels of the move's active area, fields untouched.
@@ -490,28 +490,25 @@ class TessellationEditor:
             self.cells[keep] = Cell(pins, "merged")
             return len(rows), len(ids)
 
-        return self._edit({"op": "merge", "cells": ids}, np.zeros(0, np.int64), action)
+        return self._edit({"op": "merge", "cells": ids}, action)
 
     def freeze(self, cells) -> EditReport:
         """Exclude cells from every active area until unfrozen."""
-        ids = sorted({self._check_cell(c, allow_frozen=True) for c in self._cell_list_arg(cells, "freeze cells")})
-
-        def action():
-            for c in ids:
-                self.cells[c].frozen = True
-            return 0, len(ids)
-
-        return self._edit({"op": "freeze", "cells": ids}, np.zeros(0, np.int64), action)
+        return self._set_frozen(cells, True)
 
     def unfreeze(self, cells) -> EditReport:
-        ids = sorted({self._check_cell(c, allow_frozen=True) for c in self._cell_list_arg(cells, "unfreeze cells")})
+        return self._set_frozen(cells, False)
+
+    def _set_frozen(self, cells, frozen: bool) -> EditReport:
+        name = "freeze" if frozen else "unfreeze"
+        ids = sorted({self._check_cell(c, allow_frozen=True) for c in self._cell_list_arg(cells, f"{name} cells")})
 
         def action():
             for c in ids:
-                self.cells[c].frozen = False
+                self.cells[c].frozen = frozen
             return 0, len(ids)
 
-        return self._edit({"op": "unfreeze", "cells": ids}, np.zeros(0, np.int64), action)
+        return self._edit({"op": name, "cells": ids}, action)
 
     def _project(self, points, what: str) -> tuple[np.ndarray, np.ndarray]:
         """Nearest input vertex of each point (k, 3) mm, and the distance; error if off surface."""
@@ -649,7 +646,7 @@ class TessellationEditor:
                 total_vertices, total_cells = max(total_vertices, len(verts)), max(total_cells, len(active))
             return total_vertices, total_cells
 
-        return self._edit(op, np.zeros(0, np.int64), action)
+        return self._edit(op, action)
 
     # ------------------------------------------------------------------ whole-state operations
     def full_regrowth(self) -> FieldState:
