@@ -48,6 +48,21 @@ def _add_tessellation_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     p.add_argument("--backend", choices=BACKENDS, default="auto", help="compute backend (default auto)")
     p.add_argument("--units", default="mm", help="units of the input file: mm, cm, m or in (default mm)")
+    p.add_argument("--size", type=float, help="scale the model so its largest extent is this many mm")
+
+
+def _add_decompose_options(p: argparse.ArgumentParser) -> None:
+    from .parts import DecomposeParams
+
+    d = DecomposeParams()
+    p.add_argument("--border", type=float, default=d.border, help=f"skeleton width between shells, mm (default {d.border:g})")
+    p.add_argument("--shell", type=float, default=d.shell, help=f"shell thickness, mm (default {d.shell:g})")
+    p.add_argument("--steps", type=int, default=d.steps, help=f"steps under the top layer (default {d.steps})")
+    p.add_argument("--rise", type=float, default=d.rise, help=f"thickness of each step, mm (default {d.rise:g})")
+    p.add_argument("--inlay", type=float, default=d.inlay, help=f"how much further each step reaches, mm (default {d.inlay:g})")
+    p.add_argument("--clearance", type=float, default=d.clearance,
+                   help=f"gap between shell and skeleton, mm (default {d.clearance:g}, MJF PA12)")
+    p.add_argument("--mould", action="store_true", help="mould variant: no steps, the shells held at their sides")
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -83,6 +98,14 @@ def _parser() -> argparse.ArgumentParser:
     e.add_argument("--backend", choices=BACKENDS, default="auto", help="compute backend (default auto)")
     e.add_argument("--json", action="store_true", help="print a JSON report of every edit on stdout")
 
+    dc = sub.add_parser("decompose", help="turn cells into a staircase skeleton and one shell per cell (STL parts)")
+    dc.add_argument("mesh", help="input mesh, 'default' for the built-in model, or a .tess file")
+    _add_tessellation_options(dc)
+    _add_decompose_options(dc)
+    dc.add_argument("-o", "--output", required=True, help="output folder")
+    dc.add_argument("--json", action="store_true", help="print the report as JSON on stdout")
+    dc.add_argument("--png", action="store_true", help="also render DIR/preview.png")
+
     d = sub.add_parser("demo", help="run the pipeline on the built-in default model")
     d.add_argument("-o", "--output", default="tessera-demo", help="output folder (default ./tessera-demo)")
     d.add_argument("--cells", type=int, default=40)
@@ -96,14 +119,22 @@ def _parser() -> argparse.ArgumentParser:
     return ap
 
 
-def _load(path: str, units: str = "mm"):
+def _load(path: str, units: str = "mm", size: float | None = None):
     from .mesh import from_arrays, load_mesh
     from .models import default_model
 
     if path == "default":
         v, f = default_model()
-        return from_arrays(v, f, source="default model")
-    return load_mesh(path, units=units)
+        mesh = from_arrays(v, f, source="default model")
+    else:
+        mesh = load_mesh(path, units=units)
+    if size is None:
+        return mesh
+    if not (np.isfinite(size) and size > 0):
+        raise TesseraError(f"--size must be > 0 mm, got {size}")
+    v = mesh.vertices
+    lo = v.min(axis=0)
+    return from_arrays((v - lo) * (size / float(np.ptp(v, axis=0).max())), mesh.faces, source=f"{path} at {size:g} mm")
 
 
 def _write_outputs(tess, output: str, png: str | None) -> None:
@@ -147,7 +178,7 @@ def _check_writable(*paths: str | None) -> None:
 
 def cmd_tessellate(args) -> int:
     _check_writable(args.output, args.png, args.save)
-    mesh = _load(args.mesh, args.units)
+    mesh = _load(args.mesh, args.units, args.size)
     for w in mesh.report.warnings:
         log.info("mesh: %s", w)
     tess = _tessellate(args, mesh, not args.quiet)
@@ -196,6 +227,58 @@ def cmd_edit(args) -> int:
     return 0
 
 
+def _source_tessellation(args, progress: bool):
+    """A tessellation from a mesh (grown now) or from a .tess file (as edited)."""
+    if str(args.mesh).endswith(".tess"):
+        from .fields import get_backend
+        from .tessfile import load_tess
+
+        return load_tess(args.mesh, get_backend(args.backend)).to_tessellation()
+    mesh = _load(args.mesh, args.units, args.size)
+    for w in mesh.report.warnings:
+        log.info("mesh: %s", w)
+    return _tessellate(args, mesh, progress)
+
+
+def _decompose_params(args):
+    from .parts import DecomposeParams
+
+    return DecomposeParams(border=args.border, shell=args.shell, steps=args.steps, rise=args.rise,
+                           inlay=args.inlay, clearance=args.clearance, mould=args.mould)
+
+
+class _StageProgress:
+    """Stage messages on stderr for long work (silent with -q)."""
+
+    def __init__(self, enabled: bool, label: str) -> None:
+        self.enabled, self.label = enabled, label
+
+    def __call__(self, fraction: float, message: str) -> None:
+        if self.enabled:
+            print(f"{self.label}: {100 * fraction:3.0f}% {message}", file=sys.stderr, flush=True)
+
+
+def cmd_decompose(args) -> int:
+    from .decompose import decompose
+    from .fields import get_backend
+    from .partfiles import write_decomposition
+
+    out = Path(args.output)
+    if out.exists() and not out.is_dir():
+        raise TesseraError(f"{out}: exists and is not a folder; give a folder for the parts")
+    params = _decompose_params(args)  # parameters are checked before any work
+    tess = _source_tessellation(args, not args.quiet)
+    dec = decompose(tess, params, get_backend(args.backend), progress=_StageProgress(not args.quiet, "decompose"))
+    report = write_decomposition(dec, out, png=args.png)
+    if args.json:
+        print(json.dumps(report))
+    else:
+        v = report["volumes_mm3"]
+        print(f"tessera decompose: {len(dec.shells)} shells and {len(dec.skeleton)} skeleton part(s) in {out}; "
+              f"volume {v['total'] / 1000:.1f} cm^3 (solid {params.shell:g} mm skin: {v['solid_skin'] / 1000:.1f} cm^3)")
+    return 0
+
+
 def cmd_demo(args) -> int:
     out = Path(args.output)
     if out.exists() and not out.is_dir():
@@ -239,7 +322,8 @@ def main(argv: list[str] | None = None) -> int:
     args.quiet = getattr(args, "quiet", False)
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                         format="tessera: %(message)s", stream=sys.stderr)
-    commands = {"tessellate": cmd_tessellate, "edit": cmd_edit, "demo": cmd_demo, "info": cmd_info, "devices": cmd_devices}
+    commands = {"tessellate": cmd_tessellate, "edit": cmd_edit, "decompose": cmd_decompose, "demo": cmd_demo,
+                "info": cmd_info, "devices": cmd_devices}
     return run_reporting_errors("tessera", lambda: commands[args.command](args))
 
 

@@ -9,8 +9,10 @@ keeps the orientation, and every face lies entirely on one side.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 
 @dataclass(frozen=True)
@@ -22,6 +24,7 @@ class LevelSplit:
     above : (m',) bool, face lies where f > level
     parents : (k, 2) int, the edge each new vertex lies on; weights : (k,) the position t along it
         (new = (1 - t) * v[a] + t * v[b]), for interpolating other per-vertex values
+    source : (m',) int, the input face each face was cut from
     """
 
     vertices: np.ndarray
@@ -29,6 +32,7 @@ class LevelSplit:
     above: np.ndarray
     parents: np.ndarray
     weights: np.ndarray
+    source: np.ndarray
 
     def interpolate(self, values: np.ndarray) -> np.ndarray:
         """Extend a per-vertex array (n, ...) of the input mesh to the split mesh's vertices."""
@@ -38,11 +42,16 @@ class LevelSplit:
 
 
 def split_by_level(vertices: np.ndarray, faces: np.ndarray, f: np.ndarray, level: float = 0.0,
-                   snap: float = 1e-9) -> LevelSplit:
+                   snap: float = 1e-9, exact: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None,
+                   iterations: int = 4) -> LevelSplit:
     """Cut along ``f == level``. vertices : (n, 3); faces : (m, 3); f : (n,) float.
 
     Values within ``snap`` of the level are moved just above it, so no new vertex lands on an
-    existing one (no zero-area slivers) and each vertex has a side.
+    existing one (no zero-area slivers) and each vertex has a side. Where ``f`` is a sampled
+    function that can be evaluated anywhere, ``exact(points (k, 3), edges (k, 2)) -> (k,)``
+    (``edges``: the input vertices of the edge each point lies on) moves each new vertex onto the
+    true level set along its edge (``iterations`` steps of regula falsi within the edge's
+    bracket), instead of the linear interpolation's crossing.
     """
     s = np.asarray(f, dtype=np.float64) - level
     s = np.where(np.abs(s) < snap, snap, s)
@@ -53,6 +62,9 @@ def split_by_level(vertices: np.ndarray, faces: np.ndarray, f: np.ndarray, level
     crossing = pos[key[:, 0]] != pos[key[:, 1]]
     edges, inverse = np.unique(key[crossing], axis=0, return_inverse=True)
     t = s[edges[:, 0]] / (s[edges[:, 0]] - s[edges[:, 1]])
+    if exact is not None and len(edges):
+        t = _root_on_edges(vertices[edges[:, 0]], vertices[edges[:, 1]], s[edges[:, 0]], s[edges[:, 1]],
+                           lambda p: exact(p, edges) - level, t, iterations)
     new_v = (1 - t)[:, None] * vertices[edges[:, 0]] + t[:, None] * vertices[edges[:, 1]]
     mid = np.full(len(fe), -1, dtype=np.int64)
     mid[np.flatnonzero(crossing)] = n + inverse.ravel()
@@ -74,21 +86,98 @@ def split_by_level(vertices: np.ndarray, faces: np.ndarray, f: np.ndarray, level
     m_ab, m_ca = m_r[:, 0], m_r[:, 2]
     out_f += [np.stack([a, m_ab, m_ca], 1), np.stack([m_ab, b, c], 1), np.stack([m_ab, c, m_ca], 1)]
     out_above += [lone_above, ~lone_above, ~lone_above]
+    cut_ids = np.flatnonzero(cut)
+    source = np.concatenate([np.flatnonzero(whole), cut_ids, cut_ids, cut_ids])
     return LevelSplit(np.concatenate([vertices, new_v]), np.concatenate(out_f).astype(np.int64),
-                      np.concatenate(out_above), edges.astype(np.int64), t)
+                      np.concatenate(out_above), edges.astype(np.int64), t, source.astype(np.int64))
+
+
+def _root_on_edges(pa: np.ndarray, pb: np.ndarray, fa: np.ndarray, fb: np.ndarray,
+                   func: Callable[[np.ndarray], np.ndarray], t: np.ndarray, iterations: int) -> np.ndarray:
+    """Regula falsi along edges pa -> pb (k, 3) with f(pa) = fa, f(pb) = fb of opposite signs,
+    starting from t (k,); returns the refined t, kept strictly inside (0, 1)."""
+    lo, hi = np.zeros_like(t), np.ones_like(t)
+    flo, fhi = fa.astype(np.float64), fb.astype(np.float64)
+    for _ in range(iterations):
+        ft = func((1 - t)[:, None] * pa + t[:, None] * pb)
+        same = np.sign(ft) == np.sign(flo)
+        lo, flo = np.where(same, t, lo), np.where(same, ft, flo)
+        hi, fhi = np.where(same, hi, t), np.where(same, fhi, ft)
+        denom = flo - fhi
+        t = np.where(np.abs(denom) > 0, lo + (hi - lo) * flo / np.where(denom == 0, 1, denom), t)
+    return np.clip(t, 1e-6, 1 - 1e-6)
+
+
+def level_segment_ends(split: LevelSplit, n_input: int) -> np.ndarray:
+    """The isoline of a split as (s, 2) vertex indices: the edges between two new vertices."""
+    fv = split.faces
+    new = fv >= n_input
+    two = new.sum(axis=1) == 2
+    ends = np.sort(np.where(new[two], fv[two], -1), axis=1)[:, 1:]
+    return np.unique(ends, axis=0)
+
+
+def level_segments(split: LevelSplit, n_input: int) -> np.ndarray:
+    """The isoline of a split as segments (s, 2, 3) mm."""
+    return split.vertices[level_segment_ends(split, n_input)]
+
+
+_GROUP_GAP = 1e7  # mm between groups in the search tree's fourth coordinate
+
+
+class SegmentDistance:
+    """Euclidean distance (mm) from points to a set of segments (s, 2, 3) mm.
+
+    Each segment is sampled at a spacing of a quarter of the longest one; the segments of the
+    ``k`` samples nearest to a point are measured exactly and the nearest one counts. With
+    ``groups`` (s,) int, a point only sees the segments of its own group (pass the point's
+    group when calling): a cell's border, not the one across a thin wall of the model.
+    """
+
+    def __init__(self, segments: np.ndarray, groups: np.ndarray | None = None, k: int = 12) -> None:
+        self.a = np.ascontiguousarray(segments[:, 0], dtype=np.float64)
+        self.b = np.ascontiguousarray(segments[:, 1], dtype=np.float64)
+        length = np.linalg.norm(self.b - self.a, axis=1)
+        spacing = max(float(length.max(initial=0.0)) / 4, 1e-9)
+        per = np.maximum(np.ceil(length / spacing).astype(int), 1)
+        owner = np.repeat(np.arange(len(segments)), per + 1)
+        start = np.repeat(np.cumsum(per + 1) - (per + 1), per + 1)
+        u = (np.arange(len(owner)) - start) / per[owner]
+        self.owner = owner
+        samples = (1 - u)[:, None] * self.a[owner] + u[:, None] * self.b[owner]
+        self.grouped = groups is not None
+        if self.grouped:
+            samples = np.column_stack([samples, _GROUP_GAP * np.asarray(groups, dtype=np.float64)[owner]])
+        self.tree = cKDTree(samples)
+        self.k = min(k, len(owner))
+
+    def __call__(self, points: np.ndarray, groups: np.ndarray | None = None) -> np.ndarray:
+        """(p,) distance of each point (p, 3) to the nearest segment (of its group (p,))."""
+        points = np.asarray(points, dtype=np.float64)
+        if len(points) == 0 or self.k == 0:
+            return np.full(len(points), np.inf)
+        query = points
+        if self.grouped:
+            if groups is None:
+                raise ValueError("this SegmentDistance is grouped: pass the points' groups")
+            query = np.column_stack([points, _GROUP_GAP * np.asarray(groups, dtype=np.float64)])
+        _, idx = self.tree.query(query, k=self.k)
+        seg = self.owner[np.asarray(idx).reshape(len(points), -1)]           # (p, k)
+        a, b = self.a[seg], self.b[seg]
+        ab = b - a
+        u = np.einsum("pki,pki->pk", points[:, None] - a, ab) / np.maximum(np.einsum("pki,pki->pk", ab, ab), 1e-300)
+        closest = a + np.clip(u, 0, 1)[..., None] * ab
+        out = np.linalg.norm(points[:, None] - closest, axis=2).min(axis=1)
+        if self.grouped:  # a group with no segments: the nearest samples belong to other groups
+            near = np.asarray(idx).reshape(len(points), -1)[:, 0]
+            out[self.tree.data[near, 3] != query[:, 3]] = np.inf
+        return out
 
 
 def isoline_segments(vertices: np.ndarray, faces: np.ndarray, f: np.ndarray, level: float = 0.0,
                      snap: float = 1e-9) -> np.ndarray:
     """The isoline as segments: (s, 2, 3) mm, one per crossed triangle."""
-    split = split_by_level(vertices, faces, f, level, snap)
-    n = len(vertices)
-    fv = split.faces
-    new = fv >= n
-    two = new.sum(axis=1) == 2
-    ends = np.sort(np.where(new[two], fv[two], -1), axis=1)[:, 1:]
-    ends = np.unique(ends, axis=0)
-    return split.vertices[ends]
+    return level_segments(split_by_level(vertices, faces, f, level, snap), len(vertices))
 
 
 def turning_per_length(segments: np.ndarray) -> float:

@@ -1,5 +1,15 @@
-"""Parts of a decomposition. This slice: one shell solid per cell (its patch inside the
-retracted border, thickened inward); the skeleton's staircase comes next."""
+"""Parts of a decomposition: one shell per cell and the staircase skeleton, from an inlay layout.
+
+Profile across a border (x: distance from the skeleton's border into the cell, z: depth below
+the outer surface, T shell, C clearance, R rise, I inlay):
+
+    shell        x >= C (+ margin)    0 <= z <= T
+    top layer    x <= 0               0 <= z <= T + C
+    step k       x <= k I             T + C + (k - 1) R <= z <= T + C + k R
+
+so the shell sits in the top layer's inlay with C at its sides and C above step 1. The mould
+variant has no steps: the top layer alone, T + R deep, holds the shells by snaps at their sides.
+"""
 
 from __future__ import annotations
 
@@ -9,11 +19,9 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 
-from .errors import TesseraError
-from .isolines import split_by_level
-from .reversal import Retraction
-from .solids import check_solid, convex_radius, slab, vertex_normals
-from .tessellation import Tessellation
+from .errors import ParameterError, TesseraError
+from .inlay import InlayLayout
+from .solids import boundary_edges, check_solid, slab_between
 
 
 @dataclass(frozen=True)
@@ -28,64 +36,6 @@ class Part:
     volume: float
 
 
-def shell_patches(tess: Tessellation, retraction: Retraction):
-    """Cut the growth mesh along the retracted borders (base field = 0.5).
-
-    Returns the split mesh and, per cell, the faces of its shell patch: (split, {cell: (f, 3) faces}).
-    """
-    ctx = tess.context
-    split = split_by_level(ctx.vertices, ctx.faces, retraction.state.base - 0.5)
-    below = np.flatnonzero(~split.above)
-    faces = split.faces[below]
-    n = len(split.vertices)
-    inc = sp.csr_matrix((np.ones(faces.size), (np.repeat(np.arange(len(faces)), 3), faces.ravel())),
-                        shape=(len(faces), n))
-    _, piece = connected_components(inc @ inc.T, directed=False)
-    lab = np.concatenate([tess.labels, np.full(n - len(tess.labels), -1)])
-    patches: dict[int, np.ndarray] = {}
-    for k in range(int(piece.max()) + 1 if len(piece) else 0):
-        f = faces[piece == k]
-        cells = lab[f.ravel()]
-        cells = cells[cells >= 0]
-        if len(cells) == 0:
-            continue
-        cell = int(np.bincount(cells).argmax())
-        if cell in patches:
-            raise TesseraError(f"cell {cell}'s shell came out in several pieces; use a narrower border")
-        patches[cell] = f
-    return split, patches
-
-
-def shell_solids(tess: Tessellation, retraction: Retraction, thickness: float) -> list[Part]:
-    """One closed shell per cell: its patch from the outer surface down to ``thickness`` mm."""
-    if not thickness > 0:
-        raise TesseraError(f"--shell thickness must be > 0 mm, got {thickness}")
-    split, patches = shell_patches(tess, retraction)
-    missing = sorted(set(range(tess.n_cells)) - set(patches))
-    if missing:
-        raise TesseraError(f"cells {missing[:5]} have no shell left inside the border; use a narrower border")
-    normals = vertex_normals(split.vertices, split.faces)
-    ctx = tess.context  # curvature from the growth mesh: the cut's short edges would make it noisy
-    r0 = convex_radius(ctx.vertices, ctx.faces, vertex_normals(ctx.vertices, ctx.faces))
-    radius = np.concatenate([r0, np.minimum(r0[split.parents[:, 0]], r0[split.parents[:, 1]])])
-    parts = []
-    for cell in sorted(patches):
-        used = np.unique(patches[cell])
-        worst = used[np.argmin(radius[used])]
-        if thickness >= 0.9 * radius[worst]:
-            x, y, z = split.vertices[worst]
-            raise TesseraError(f"shell of cell {cell}: {thickness:g} mm is thicker than the surface's radius of curvature "
-                               f"{radius[worst]:.2f} mm at ({x:.1f}, {y:.1f}, {z:.1f}) mm; use a thinner shell or "
-                               "smooth the model there")
-        v, f = slab(split.vertices, patches[cell], normals, 0.0, float(thickness))
-        check = check_solid(v, f)
-        if not check.ok:
-            raise TesseraError(f"shell of cell {cell} is not a closed solid ({check.status}); the shell may be thicker "
-                               "than the surface's radius of curvature there")
-        parts.append(Part(f"shell_{cell:03d}", v, f, cell, check.volume))
-    return parts
-
-
 @dataclass(frozen=True)
 class DecomposeParams:
     """Decomposition parameters, mm (defaults for MJF PA12: walls >= 0.6-0.9 mm, mating gap >= 0.4 mm).
@@ -96,6 +46,7 @@ class DecomposeParams:
     rise : thickness of each step
     inlay : how much further each step reaches under the shell
     clearance : gap between a shell and the skeleton, sideways and below
+    mould : no steps (the mould-like variant: shells held by snaps at their sides)
     """
 
     border: float = 4.0
@@ -104,56 +55,153 @@ class DecomposeParams:
     rise: float = 1.0
     inlay: float = 1.5
     clearance: float = 0.4
+    mould: bool = False
 
     def __post_init__(self) -> None:
+        for name in ("border", "shell", "rise", "inlay", "clearance"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)) \
+                    or not np.isfinite(value):
+                raise ParameterError(f"--{name} must be a number of mm, got {value!r}")
         for name in ("border", "shell", "rise", "inlay"):
             if not getattr(self, name) > 0:
-                raise TesseraError(f"--{name} must be > 0 mm, got {getattr(self, name)}")
+                raise ParameterError(f"--{name} must be > 0 mm, got {getattr(self, name)}")
         if self.clearance < 0:
-            raise TesseraError(f"--clearance must be >= 0 mm, got {self.clearance}")
-        if not isinstance(self.steps, (int, np.integer)) or self.steps < 0:
-            raise TesseraError(f"--steps must be an integer >= 0, got {self.steps}")
-        if self.steps and self.inlay <= self.clearance:
-            raise TesseraError(f"--inlay {self.inlay} mm must exceed --clearance {self.clearance} mm, or the steps "
-                               "would not reach under the shells")
+            raise ParameterError(f"--clearance must be >= 0 mm, got {self.clearance}")
+        if isinstance(self.steps, bool) or not isinstance(self.steps, (int, np.integer)) or self.steps < 0:
+            raise ParameterError(f"--steps must be an integer >= 0, got {self.steps!r}")
+        if self.steps > 10:
+            raise ParameterError(f"--steps must be at most 10, got {self.steps}")
+        if self.n_steps and self.inlay <= self.clearance + SHELL_MARGIN:
+            raise ParameterError(f"--inlay {self.inlay} mm must exceed --clearance {self.clearance} mm, or the steps "
+                                 "would not reach under the shells")
+
+    @property
+    def n_steps(self) -> int:
+        """Steps under the top layer: 0 for the mould variant."""
+        return 0 if self.mould else int(self.steps)
+
+    @property
+    def depth(self) -> float:
+        """The skeleton's depth below the outer surface, mm."""
+        if self.n_steps == 0:
+            return self.shell + self.rise
+        return self.shell + self.clearance + self.n_steps * self.rise
+
+    @property
+    def reach(self) -> float:
+        """How far (mm) the skeleton reaches into a cell from its border, at its deepest step."""
+        return self.n_steps * self.inlay
+
+    def offsets(self) -> list[float]:
+        """The layout's offsets (mm from the border): the shell's edge, then each step's."""
+        return [self.clearance + SHELL_MARGIN] + [k * self.inlay for k in range(1, self.n_steps + 1)]
+
+    def profile(self) -> tuple[list[int], list[tuple[float, float]]]:
+        """The staircase: the layout level bounding each layer (-1: the band) and the depth of each
+        layer's top plus the skeleton's bottom, as (depth, mitred gap) in mm. The clearance under
+        the shells is mitred, so it stays at least the clearance across every face."""
+        if self.n_steps == 0:
+            return [-1], [(0.0, 0.0), (self.depth, 0.0)]
+        c, t, r = self.clearance, self.shell, self.rise
+        depths = [(0.0, 0.0)] + [(t + k * r, c) for k in range(self.n_steps + 1)]
+        return [-1] + list(range(1, self.n_steps + 1)), depths
 
 
-def _band_patch(tess: Tessellation, retraction: Retraction):
-    """The skeleton band of a retraction: (split mesh, faces above the base = 0.5 isoline)."""
-    ctx = tess.context
-    split = split_by_level(ctx.vertices, ctx.faces, retraction.state.base - 0.5)
-    return split, split.faces[split.above]
+SHELL_MARGIN = 0.02  # mm added to the clearance at the shell's edge, for the chords between cut vertices
 
 
-def skeleton_solid(tess: Tessellation, backend, params: DecomposeParams) -> Part:
-    """The skeleton: its top layer (the band of width ``border``, from the surface down to the
-    shell's bottom plus clearance) and ``steps`` layers below, each reaching ``inlay`` further
-    under the shells, unioned into one closed solid (manifold3d)."""
-    import manifold3d as m3d
+def _solid_part(name: str, vertices: np.ndarray, faces: np.ndarray, cell: int, what: str) -> Part:
+    check = check_solid(vertices, faces)
+    if not check.ok:
+        raise TesseraError(f"{what} is not a closed solid ({check.status}); it may be deeper than the surface's "
+                           "radius of curvature there: use a thinner shell or fewer steps")
+    return Part(name, vertices, faces, cell, check.volume)
 
-    from .reversal import retract
 
-    depth0 = params.shell + params.clearance
-    # consecutive layers overlap a little in depth, so that their union is one solid although
-    # their patches come from different cuts (their offset surfaces differ by float noise)
-    overlap = 0.1 * min(params.rise, depth0)
-    layers = [(params.border, 0.0, depth0)]
-    for k in range(1, params.steps + 1):
-        top = depth0 + (k - 1) * params.rise
-        layers.append((params.border + 2 * k * params.inlay, top - overlap, top + params.rise))
-    solids = []
-    for width, top, bottom in layers:
-        r = retract(tess, backend, width)
-        split, faces = _band_patch(tess, r)
-        normals = vertex_normals(split.vertices, split.faces)
-        v, f = slab(split.vertices, faces, normals, top, bottom)
-        solids.append(m3d.Manifold(m3d.Mesh(vert_properties=v.astype(np.float32), tri_verts=f.astype(np.uint32))))
-    union = m3d.Manifold.batch_boolean(solids, m3d.OpType.Add) if len(solids) > 1 else solids[0]
-    # the union can leave zero-volume slivers where layer walls nearly coincide: drop them
-    pieces = [piece for piece in union.decompose() if piece.volume() > 1e-6]
-    union = m3d.Manifold.compose(pieces) if pieces else union
-    if union.status() != m3d.Error.NoError or union.is_empty():
-        raise TesseraError(f"the skeleton is not a closed solid ({union.status()})")
-    mesh = union.to_mesh()
-    return Part("skeleton", np.asarray(mesh.vert_properties[:, :3], dtype=np.float64),
-                np.asarray(mesh.tri_verts, dtype=np.int64), -1, float(union.volume()))
+def _too_curved(layout: InlayLayout, keep: np.ndarray, depth: float, what: str) -> None:
+    """Refuse an inward offset of the faces ``keep`` (m,) bool by ``depth`` mm where the surface
+    curves tighter, or the wall is thinner, than the depth allows (``InlayLayout.limit``), saying where."""
+    used = np.unique(layout.faces[keep])
+    worst = used[np.argmin(layout.limit[used])]
+    if depth > layout.limit[worst]:
+        x, y, z = layout.vertices[worst]
+        raise TesseraError(f"{what}: {depth:g} mm deep does not fit at ({x:.1f}, {y:.1f}, {z:.1f}) mm, where the "
+                           f"surface is too curved or too thin (room for {layout.limit[worst]:.2f} mm); use a thinner "
+                           "shell, a larger model or smooth the model there")
+
+
+def shell_parts(layout: InlayLayout, params: DecomposeParams, n_cells: int) -> list[Part]:
+    """One closed shell per cell: its patch beyond the clearance, from the surface down to the shell thickness."""
+    rows = np.flatnonzero(layout.beyond[:, 0])
+    faces = layout.faces[rows]
+    cells = layout.cell[rows]
+    inc = sp.csr_matrix((np.ones(faces.size), (np.repeat(np.arange(len(faces)), 3), faces.ravel())),
+                        shape=(len(faces), len(layout.vertices)))
+    _, piece = connected_components(inc @ inc.T, directed=False)
+    owner: dict[int, int] = {}
+    for k in range(int(piece.max()) + 1 if len(piece) else 0):
+        cell = int(np.bincount(cells[piece == k]).argmax())
+        if cell in owner:
+            raise TesseraError(f"cell {cell}'s shell came out in several pieces; use a narrower border or fewer cells")
+        owner[cell] = k
+    missing = sorted(set(range(n_cells)) - set(owner))
+    if missing:
+        raise TesseraError(f"cells {missing[:5]} have no shell left inside the border; use a narrower border")
+    parts = []
+    for cell in range(n_cells):
+        patch = faces[piece == owner[cell]]
+        keep = np.zeros(len(layout.faces), dtype=bool)
+        keep[rows[piece == owner[cell]]] = True
+        _too_curved(layout, keep, params.shell, f"shell of cell {cell}")
+        v, f = slab_between(layout.vertices, patch, layout.displacement(0.0), layout.displacement(params.shell))
+        parts.append(_solid_part(f"shell_{cell:03d}", v, f, cell, f"shell of cell {cell}"))
+    return parts
+
+
+def step_scale(layout: InlayLayout, params: DecomposeParams) -> np.ndarray:
+    """(n,) how much of the steps' full rise each vertex can take (1: all of it): the steps are
+    compressed where the surface is too curved or too thin for the skeleton's full depth
+    (``InlayLayout.limit``); the shell and its clearance never are."""
+    if params.n_steps == 0:
+        return np.ones(len(layout.vertices))
+    top = params.shell + layout.miter * params.clearance
+    return np.clip((layout.limit - top) / (params.n_steps * params.rise), 0.0, 1.0)
+
+
+MIN_STEP_SCALE = 0.1  # below this the steps are too compressed to print: refuse, saying where
+
+
+def skeleton_part(layout: InlayLayout, params: DecomposeParams) -> Part:
+    """The skeleton as one closed surface, built directly (no booleans): the band's top at the
+    outer surface, each step's tread (its footprint less the one above) at the step's depth, a
+    riser along each footprint's edge down to the next depth, and the last footprint's bottom.
+    Where the surface curves tighter (or the wall is thinner) than the skeleton is deep, the
+    steps are compressed (``step_scale``); too little room is refused, saying where."""
+    scale = step_scale(layout, params)
+    levels, depths = params.profile()
+    regions = [layout.within(level) for level in levels]          # nested footprints, (m,) bool each
+    used = np.unique(layout.faces[regions[-1]])
+    worst = used[np.argmin(scale[used])]
+    if scale[worst] < MIN_STEP_SCALE:
+        x, y, z = layout.vertices[worst]
+        raise TesseraError(f"the skeleton: the surface at ({x:.1f}, {y:.1f}, {z:.1f}) mm is too curved or too thin "
+                           f"for {params.depth:g} mm deep steps (room for {layout.limit[worst]:.2f} mm); use fewer "
+                           "--steps, a smaller --rise or a larger model")
+    n = len(layout.vertices)
+    pivot = params.shell if params.n_steps else 0.0
+    copies = np.concatenate([layout.vertices + layout.displacement(*depth, pivot=pivot, scale=scale)
+                             for depth in depths])                  # copy j of vertex v: j * n + v
+    faces = []
+    previous = np.zeros(len(layout.faces), dtype=bool)
+    for j, region in enumerate(regions):
+        faces.append(layout.faces[region & ~previous] + j * n)     # tread j, facing out
+        edge = boundary_edges(layout.faces[region])
+        a, b = edge[:, 0], edge[:, 1]
+        top, bottom = j * n, (j + 1) * n
+        faces += [np.stack([a + top, a + bottom, b + bottom], 1), np.stack([a + top, b + bottom, b + top], 1)]
+        previous = region
+    faces.append(layout.faces[regions[-1]][:, ::-1] + len(regions) * n)   # bottom, facing in
+    f = np.concatenate(faces)
+    used, local = np.unique(f, return_inverse=True)
+    return _solid_part("skeleton", copies[used], local.reshape(f.shape).astype(np.int64), -1, "the skeleton")

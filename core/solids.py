@@ -42,11 +42,21 @@ def slab(vertices: np.ndarray, faces: np.ndarray, normals: np.ndarray, top: floa
     """
     if not bottom > top:
         raise TesseraError(f"a slab needs bottom depth > top depth, got {top} and {bottom}")
+    return slab_between(vertices, faces, -top * normals, -bottom * normals)
+
+
+def slab_between(vertices: np.ndarray, faces: np.ndarray, top: np.ndarray, bottom: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The solid between two displaced copies of the patch ``faces``: ``vertices + top`` (its outer
+    side) and ``vertices + bottom`` (its inner side), closed by a wall along each boundary loop.
+
+    vertices, top, bottom : (n, 3) mm of the whole mesh; faces : (m, 3) outward oriented.
+    returns : vertices (2k, 3) mm and faces (f, 3) of a closed solid, outward oriented.
+    """
     used, local = np.unique(faces, return_inverse=True)
     local = local.reshape(faces.shape)
     k = len(used)
-    p, nrm = vertices[used], normals[used]
-    v = np.concatenate([p - top * nrm, p - bottom * nrm])
+    p = vertices[used]
+    v = np.concatenate([p + top[used], p + bottom[used]])
     walls = boundary_edges(local)
     a, b = walls[:, 0], walls[:, 1]
     f = np.concatenate([
@@ -72,6 +82,95 @@ def convex_radius(vertices: np.ndarray, faces: np.ndarray, normals: np.ndarray) 
     out = np.full(len(vertices), np.inf)
     np.minimum.at(out, e[:, 0], radius)
     return out
+
+
+MAX_MITER = 2.0  # the clearance below a shell is lengthened by at most this factor at sharp vertices
+
+
+def offset_directions(vertices: np.ndarray, faces: np.ndarray, smoothing: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """Inward offset directions: unit (n, 3) and the mitre (n,) >= 1.
+
+    A vertex moved by ``depth * miter * direction`` keeps every incident face at least ``depth``
+    below its plane (miter = 1 / min over the faces of d . n_f, capped at MAX_MITER); offsetting
+    a whole depth by the mitre would fold noisy surfaces, so callers mitre only the gaps they need
+    to guarantee. ``smoothing`` (mm): the normals are averaged over about that radius first, so
+    that bumps smaller than the depth (scan noise) do not fold the offset over. vertices (n, 3) mm.
+    """
+    import scipy.sparse as sp
+
+    n = vertex_normals(vertices, faces)
+    if smoothing > 0:
+        e = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
+        nv = len(vertices)
+        adj = sp.csr_matrix((np.ones(2 * len(e)), (np.r_[e[:, 0], e[:, 1]], np.r_[e[:, 1], e[:, 0]])), shape=(nv, nv))
+        adj.data[:] = 1.0
+        step = sp.diags(1.0 / (np.asarray(adj.sum(axis=1)).ravel() + 1.0)) @ (adj + sp.identity(nv))
+        h = float(np.median(np.linalg.norm(vertices[e[:, 0]] - vertices[e[:, 1]], axis=1)))
+        for _ in range(int(min(200, np.ceil((smoothing / max(h, 1e-12)) ** 2)))):
+            n = step @ n
+        n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
+    fn = np.cross(vertices[faces[:, 1]] - vertices[faces[:, 0]], vertices[faces[:, 2]] - vertices[faces[:, 0]])
+    fn /= np.maximum(np.linalg.norm(fn, axis=1, keepdims=True), 1e-300)
+    cos = np.ones(len(vertices))
+    for k in range(3):
+        np.minimum.at(cos, faces[:, k], np.einsum("ij,ij->i", n[faces[:, k]], fn))
+    return -n, 1.0 / np.clip(cos, 1.0 / MAX_MITER, 1.0)
+
+
+def fold_depth(vertices: np.ndarray, faces: np.ndarray, directions: np.ndarray) -> np.ndarray:
+    """(m,) the depth (mm) at which each face, offset along ``directions`` (n, 3) per mm, turns over
+    (its normal reverses; inf if never): an offset must stay shallower. On a sphere of radius R
+    offset along its normals it is R, so it also serves as a local radius of curvature.
+
+    With e1, e2 the face's edges and d1, d2 their directions' differences, the normal at depth z is
+    (e1 + z d1) x (e2 + z d2); its product with the original normal is a + b z + c z^2.
+    """
+    p0, p1, p2 = (vertices[faces[:, k]] for k in range(3))
+    w0, w1, w2 = (directions[faces[:, k]] for k in range(3))
+    e1, e2, d1, d2 = p1 - p0, p2 - p0, w1 - w0, w2 - w0
+    n0 = np.cross(e1, e2)
+    a = np.einsum("ij,ij->i", n0, n0)
+    b = np.einsum("ij,ij->i", n0, np.cross(e1, d2) + np.cross(d1, e2))
+    c = np.einsum("ij,ij->i", n0, np.cross(d1, d2))
+    out = np.full(len(faces), np.inf)
+    disc = b * b - 4 * a * c
+    with np.errstate(divide="ignore", invalid="ignore"):
+        sq = np.sqrt(np.maximum(disc, 0))
+        roots = np.stack([(-b - sq) / (2 * c), (-b + sq) / (2 * c)], axis=1)
+        linear = np.abs(c) < 1e-12 * np.maximum(a, 1e-300)
+        roots[linear] = np.stack([-a[linear] / b[linear]] * 2, axis=1)
+    roots[(disc < 0) & ~linear] = np.inf
+    roots[~np.isfinite(roots) | (roots <= 0)] = np.inf
+    out = np.minimum(out, roots.min(axis=1))
+    return out
+
+
+def depth_limit(vertices: np.ndarray, faces: np.ndarray, directions: np.ndarray, depth: float) -> np.ndarray:
+    """(n,) mm: how deep each vertex may be offset along ``directions`` (n, 3, unit, inward) before
+    the offset folds over (0.9 of the fold depth of its faces) or reaches the middle of the wall
+    (0.45 of the thickness, where another side of the model comes nearer than ``depth``).
+
+    The thickness is estimated from the point at ``depth``: if the nearest surface sample (a
+    vertex or face centre) lies at s < depth, the wall is about depth + s thick there. Slivers
+    (faces narrower than a quarter of the median edge) do not count: a sliver turns over at a
+    depth of about its width, but what it folds is no wider than itself.
+    """
+    from scipy.spatial import cKDTree
+
+    fold = fold_depth(vertices, faces, directions)
+    edges = np.linalg.norm(vertices[faces] - vertices[np.roll(faces, 1, axis=1)], axis=2)  # (m, 3)
+    area2 = np.linalg.norm(np.cross(vertices[faces[:, 1]] - vertices[faces[:, 0]],
+                                    vertices[faces[:, 2]] - vertices[faces[:, 0]]), axis=1)
+    width = area2 / np.maximum(edges.max(axis=1), 1e-300)
+    fold[width < 0.25 * np.median(edges)] = np.inf
+    limit = np.full(len(vertices), np.inf)
+    for k in range(3):
+        np.minimum.at(limit, faces[:, k], 0.9 * fold)
+    samples = np.concatenate([vertices, vertices[faces].mean(axis=1)])
+    near, _ = cKDTree(samples).query(vertices + depth * directions)
+    thin = near < 0.95 * depth
+    limit[thin] = np.minimum(limit[thin], 0.45 * (depth + near[thin]))
+    return limit
 
 
 @dataclass(frozen=True)

@@ -1,95 +1,124 @@
-"""Shell solids: one closed manifold shell per cell, of the right volume, not overlapping."""
+"""Skeleton and shells: closed manifold parts, shells in their inlays with the clearance, the input
+surface reproduced, bad parameters refused before work."""
 
 import numpy as np
 import pytest
+import trimesh
 
 from conftest import backend, load_context
-from core.errors import TesseraError
-from core.operators import face_areas
-from core.parts import shell_patches, shell_solids
-from core.reversal import retract
+from core.errors import ParameterError, TesseraError
 from core.tessellation import TessellationOptions, tessellate
 
 m3d = pytest.importorskip("manifold3d", reason="manifold3d checks solids (pip install manifold3d)")
 
+from core.decompose import check_room, decompose  # noqa: E402
+from core.parts import DecomposeParams  # noqa: E402
+
+PARAMS = DecomposeParams(border=4.0, shell=1.0, steps=2, rise=1.0, inlay=1.5, clearance=0.4)
+
 
 @pytest.fixture(scope="module")
-def decomposition():
-    tess = tessellate(load_context("ico5"), TessellationOptions(cells=20, placement="voxel"), backend=backend("numpy"))
-    return tess, retract(tess, backend("numpy"), 4.0)
+def tess():
+    return tessellate(load_context("ico5"), TessellationOptions(cells=20, placement="voxel"), backend=backend("numpy"))
+
+
+@pytest.fixture(scope="module")
+def dec(tess):
+    return decompose(tess, PARAMS, backend("numpy"))
 
 
 def _manifold(part):
     return m3d.Manifold(m3d.Mesh(vert_properties=part.vertices.astype(np.float32), tri_verts=part.faces.astype(np.uint32)))
 
 
-def test_one_closed_manifold_shell_per_cell(decomposition):
-    tess, r = decomposition
-    parts = shell_solids(tess, r, 1.0)
-    assert sorted(p.cell for p in parts) == list(range(tess.n_cells))
-    for p in parts:
+def test_one_closed_manifold_shell_per_cell(dec, tess):
+    assert [p.cell for p in dec.shells] == list(range(tess.n_cells))
+    for p in dec.shells:
         man = _manifold(p)
         assert man.status() == m3d.Error.NoError and man.genus() == 0, p.name
-        assert man.volume() > 0
+        assert man.volume() == pytest.approx(p.volume, rel=1e-6) and p.volume > 0
 
 
-def test_shell_volume_is_its_area_times_thickness(decomposition):
-    tess, r = decomposition
-    split, patches = shell_patches(tess, r)
-    for p in shell_solids(tess, r, 1.0):
-        area = face_areas(split.vertices, patches[p.cell]).sum()
+def test_shell_volume_is_its_area_times_thickness(dec):
+    lay = dec.layout
+    for p in dec.shells:
+        patch = lay.faces[lay.beyond[:, 0] & (lay.cell == p.cell)]
+        area = trimesh.Trimesh(lay.vertices, patch, process=False).area
         # on a sphere of radius 50 mm the inner face is (1 - 1/50)^2 of the outer one
-        expected = area * 1.0 * (1 - 1.0 / 50)
-        assert p.volume == pytest.approx(expected, rel=0.03), p.name
+        assert p.volume == pytest.approx(area * 1.0 * (1 - 1.0 / 50), rel=0.03), p.name
 
 
-def test_shells_do_not_overlap(decomposition):
-    tess, r = decomposition
-    parts = [_manifold(p) for p in shell_solids(tess, r, 1.0)]
-    for i in range(len(parts)):
-        for j in range(i + 1, len(parts)):
-            assert (parts[i] ^ parts[j]).volume() < 1e-6
+def test_skeleton_is_one_closed_solid_with_a_hole_per_cell(dec, tess):
+    assert len(dec.skeleton) == 1
+    man = _manifold(dec.skeleton[0])
+    assert man.status() == m3d.Error.NoError
+    assert man.genus() == tess.n_cells - 1, "every cell keeps an opening under its shell"
 
 
-def test_bad_thickness_is_refused(decomposition):
-    tess, r = decomposition
-    with pytest.raises(TesseraError, match="thickness"):
-        shell_solids(tess, r, 0.0)
-    with pytest.raises(TesseraError, match="radius of curvature"):
-        shell_solids(tess, r, 120.0)
+def test_shells_sit_in_their_inlays_with_the_clearance(dec):
+    skeleton = _manifold(dec.skeleton[0])
+    shells = [_manifold(p) for p in dec.shells]
+    for p, man in zip(dec.shells, shells):
+        assert (skeleton ^ man).volume() < 1e-6, p.name
+        assert skeleton.min_gap(man, 2.0) >= PARAMS.clearance - 0.01, p.name
+    for i in range(len(shells)):
+        for j in range(i + 1, len(shells)):
+            assert (shells[i] ^ shells[j]).volume() < 1e-6
 
 
-@pytest.fixture(scope="module")
-def skeleton(decomposition):
-    from core.parts import DecomposeParams, skeleton_solid
-
-    tess, _ = decomposition
-    params = DecomposeParams(border=4.0, shell=1.0, steps=2, rise=1.0, inlay=1.5, clearance=0.4)
-    return params, _manifold(skeleton_solid(tess, backend("numpy"), params))
-
-
-def test_skeleton_is_one_closed_solid(skeleton):
-    _, solid = skeleton
-    assert solid.status() == m3d.Error.NoError and solid.volume() > 0
-    assert len(solid.decompose()) == 1, "the skeleton is one piece"
+def test_shells_rest_on_the_first_step(dec):
+    """Each shell has skeleton under its rim, one clearance below (the inlay holds it)."""
+    skeleton = trimesh.Trimesh(dec.skeleton[0].vertices, dec.skeleton[0].faces, process=False)
+    for p in dec.shells[:5]:
+        centre = p.vertices.mean(axis=0)
+        rim = p.vertices[np.argsort(np.linalg.norm(p.vertices - centre, axis=1))[-20:]]
+        origins = rim * (1 - 1.0 / 50)  # points just under the shell (sphere radius 50 mm)
+        hits = skeleton.ray.intersects_any(origins, -origins / np.linalg.norm(origins, axis=1, keepdims=True))
+        assert hits.mean() > 0.8, p.name
 
 
-@pytest.mark.xfail(strict=True, reason="KNOWN GAP: the shell footprint (retraction to border + 2 clearance) and the "
-                   "skeleton's top layer (retraction to border) come from separate retractions whose widths overshoot "
-                   "by up to ~1 mm unevenly, so the clearance between them is not guaranteed and a shell can touch "
-                   "the skeleton (0.04 mm^3 here); the fix is to derive both from one retraction plus an exact "
-                   "geodesic offset of its isoline")
-def test_skeleton_does_not_overlap_the_shells(decomposition, skeleton):
-    tess, _ = decomposition
-    params, solid = skeleton
-    shells = shell_solids(tess, retract(tess, backend("numpy"), params.border + 2 * params.clearance), params.shell)
-    for p in shells:
-        assert (solid ^ _manifold(p)).volume() < 1e-6, p.name
+def test_outer_surfaces_reproduce_the_input(dec, tess):
+    ctx = tess.context
+    surface = trimesh.Trimesh(ctx.input_vertices, ctx.input_faces, process=False)
+    samples, _ = trimesh.sample.sample_surface_even(surface, 3000, seed=1)
+    parts = trimesh.util.concatenate([trimesh.Trimesh(p.vertices, p.faces, process=False) for p in dec.parts])
+    _, distance, _ = trimesh.proximity.closest_point(parts, samples)
+    assert distance.max() <= PARAMS.clearance + 0.05, distance.max()
 
 
-def test_decompose_parameters_are_checked_before_work():
-    from core.parts import DecomposeParams
+def test_report_compares_with_a_solid_skin(dec):
+    r = dec.report()
+    v = r["volumes_mm3"]
+    assert v["total"] == pytest.approx(v["skeleton"] + v["shells"])
+    # a 1 mm skin of a 50 mm sphere: 4/3 pi (50^3 - 49^3)
+    assert v["solid_skin"] == pytest.approx(4 / 3 * np.pi * (50**3 - 49**3), rel=0.01)
+    assert len(r["parts"]) == 21 and all(p["watertight"] for p in r["parts"])
+    assert r["side_gap_mm"] >= PARAMS.clearance - 0.002
 
-    for bad in ({"shell": 0}, {"border": -1}, {"steps": -1}, {"clearance": -0.1}, {"inlay": 0.3, "clearance": 0.4}):
-        with pytest.raises(TesseraError):
+
+def test_mould_variant_has_no_steps(tess):
+    d = decompose(tess, DecomposeParams(mould=True), backend("numpy"))
+    assert len(d.skeleton) == 1 and _manifold(d.skeleton[0]).genus() == tess.n_cells - 1
+    stepped = decompose(tess, PARAMS, backend("numpy")).skeleton[0].volume
+    assert d.skeleton[0].volume < stepped
+
+
+def test_bad_parameters_are_refused_before_any_work(tess, monkeypatch):
+    for bad in ({"shell": 0}, {"border": -1}, {"steps": -1}, {"clearance": -0.1}, {"inlay": 0.3, "clearance": 0.4},
+                {"rise": float("nan")}, {"steps": 1.5}):
+        with pytest.raises(ParameterError):
             DecomposeParams(**bad)
+    import core.decompose as module
+
+    monkeypatch.setattr(module, "retract", lambda *a, **k: pytest.fail("retraction ran before the check"))
+    with pytest.raises(ParameterError, match="too small"):
+        decompose(tess, DecomposeParams(border=30.0), backend("numpy"))
+    with pytest.raises(ParameterError, match="steps"):
+        decompose(tess, DecomposeParams(steps=8, inlay=3.0), backend("numpy"))
+    with pytest.raises(ParameterError, match="unknown cell"):
+        check_room(tess, PARAMS, {99: 5.0})
+
+
+def test_too_curved_surfaces_are_reported_with_their_place(tess):
+    with pytest.raises(TesseraError, match=r"at \(.*\) mm"):
+        decompose(tess, DecomposeParams(shell=60.0, mould=True), backend("numpy"))

@@ -1,0 +1,198 @@
+"""Decomposition: a tessellation becomes a staircase skeleton and one shell per cell (SPEC section 4).
+
+Stages: check the parameters against the cells (before any work), retract the borders by field
+reversal, cut the inlay layout, build the shells and the skeleton, and report volumes against a
+solid skin of the same outer surface.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from .errors import ParameterError, TesseraError
+from .inlay import InlayLayout, SurfaceOffsets, inlay_layout
+from .parts import SHELL_MARGIN, DecomposeParams, Part, shell_parts, skeleton_part
+from .reversal import Retraction, border_distance, cell_depth, retract
+from .solids import boundary_edges, check_solid, slab_between
+from .tessellation import Tessellation
+
+Progress = Callable[[float, str], None]
+MIN_OPENING = 1.0  # mm: the opening left in a cell's skeleton under its shell, at the deepest step
+GAP_TOLERANCE = 0.002  # mm below the clearance that the shell's edge may come, before it is moved
+
+
+@dataclass
+class Decomposition:
+    """Parts of a decomposed tessellation.
+
+    shells : one per cell, ordered by cell; skeleton : one per connected band (usually one)
+    shell_offset : mm from the skeleton's border to the shells' edge (clearance plus what the
+        straight edges between cut vertices and the converging walls need)
+    timings : seconds per stage
+    """
+
+    tessellation: Tessellation
+    params: DecomposeParams
+    retraction: Retraction
+    layout: InlayLayout
+    shells: list[Part]
+    skeleton: list[Part]
+    shell_offset: float
+    side_gap: float
+    timings: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def parts(self) -> list[Part]:
+        return self.skeleton + self.shells
+
+    def solid_skin_volume(self) -> float:
+        """mm^3 of a solid skin of the same outer surface and the shell's thickness."""
+        layout = self.layout
+        v, f = slab_between(layout.vertices, layout.faces, layout.displacement(0.0), layout.displacement(self.params.shell))
+        check = check_solid(v, f)
+        if not check.ok:
+            raise TesseraError(f"the solid skin for comparison is not a closed solid ({check.status})")
+        return check.volume
+
+    def report(self) -> dict:
+        """JSON-ready summary: parameters, volumes (mm^3), parts, measured gaps, timings."""
+        skeleton = sum(p.volume for p in self.skeleton)
+        shells = sum(p.volume for p in self.shells)
+        skin = self.solid_skin_volume()
+        return {
+            "parameters": asdict(self.params),
+            "cells": self.tessellation.n_cells,
+            "volumes_mm3": {"skeleton": skeleton, "shells": shells, "total": skeleton + shells,
+                            "solid_skin": skin, "saved": skin - (skeleton + shells)},
+            "shell_offset_mm": self.shell_offset,
+            "side_gap_mm": self.side_gap,
+            "border_width_mm": {"min": float(self.retraction.width.min()), "max": float(self.retraction.width.max())},
+            "parts": [part_entry(p) for p in self.parts],
+            "timings_s": dict(self.timings),
+        }
+
+
+def part_entry(part: Part) -> dict:
+    """A part's line in a report: name, kind, cell, counts, volume, watertight flag."""
+    check = check_solid(part.vertices, part.faces)
+    return {"name": part.name, "kind": "shell" if part.cell >= 0 else "skeleton", "cell": part.cell,
+            "vertices": int(len(part.vertices)), "faces": int(len(part.faces)), "volume_mm3": part.volume,
+            "watertight": bool(check.ok), "genus": check.genus}
+
+
+def check_room(tess: Tessellation, params: DecomposeParams, per_cell_border: dict[int, float] | None = None) -> None:
+    """Refuse, before any work, borders and steps that leave a cell no shell or no opening.
+
+    A cell's depth is the largest distance from its border to a point inside it; it must hold half
+    the border, the skeleton's reach under the shell (steps x inlay, or the clearance) and an
+    opening of MIN_OPENING mm.
+    """
+    widths = np.full(tess.n_cells, params.border)
+    for c, w in (per_cell_border or {}).items():
+        if not 0 <= int(c) < tess.n_cells:
+            raise ParameterError(f"per-cell border for unknown cell {c}; cells are 0..{tess.n_cells - 1}")
+        if not float(w) > 0:
+            raise ParameterError(f"border of cell {c} must be > 0 mm, got {w}")
+        widths[int(c)] = float(w)
+    depth = cell_depth(tess, border_distance(tess))
+    need = widths / 2 + max(params.reach, params.clearance) + MIN_OPENING
+    short = np.flatnonzero(depth < need)
+    if len(short):
+        c = int(short[np.argmin(depth[short] - need[short])])
+        raise ParameterError(
+            f"cell {c} is too small for these parameters: its centre is {depth[c]:.2f} mm from its border, but half "
+            f"the border ({widths[c] / 2:g} mm), the skeleton's reach under the shell ({max(params.reach, params.clearance):g} "
+            f"mm = steps x inlay) and a {MIN_OPENING:g} mm opening need {need[c]:.2f} mm; use fewer cells, a narrower "
+            "--border, fewer --steps or a smaller --inlay")
+
+
+def decompose(tess: Tessellation, params: DecomposeParams | None = None, backend=None,
+              per_cell_border: dict[int, float] | None = None, progress: Progress | None = None) -> Decomposition:
+    """Decompose a tessellation (mm) into a skeleton and shells; see the module docstring."""
+    params = params or DecomposeParams()
+    say = progress or (lambda fraction, message: None)
+    if backend is None:
+        from .fields import get_backend
+
+        backend = get_backend("auto")
+    timings: dict[str, float] = {}
+    clock = time.perf_counter()
+
+    def lap(stage: str) -> None:
+        nonlocal clock
+        now = time.perf_counter()
+        timings[stage] = timings.get(stage, 0.0) + now - clock
+        clock = now
+
+    check_room(tess, params, per_cell_border)
+    lap("check")
+    say(0.05, "retracting the borders")
+    retraction = retract(tess, backend, params.border, per_cell_border)
+    lap("retraction")
+    say(0.35, "cutting the inlay layout")
+    layout, offset, gap = _layout_with_clearance(tess, retraction, params)
+    lap("layout")
+    say(0.5, "building the shells")
+    shells = shell_parts(layout, params, tess.n_cells)
+    lap("shells")
+    say(0.7, "building the skeleton")
+    skeleton = _split_components(skeleton_part(layout, params))
+    lap("skeleton")
+    say(1.0, "done")
+    return Decomposition(tess, params, retraction, layout, shells, skeleton, offset, gap, timings)
+
+
+def _layout_with_clearance(tess: Tessellation, retraction: Retraction, params: DecomposeParams,
+                           rounds: int = 4) -> tuple[InlayLayout, float, float]:
+    """Cut the layout, moving the shells' edge further in until the gap to the skeleton's wall is
+    at least the clearance everywhere: along the straight edges between cut vertices (measured)
+    and down the walls, which converge by (depth / radius) on convex surfaces.
+
+    Returns the layout, the shell offset used (mm) and the side gap it gives at the surface (mm).
+    """
+    offsets = params.offsets()
+    ctx = tess.context
+    surface = SurfaceOffsets.of(ctx.vertices, ctx.faces, smoothing=2 * params.depth, depth=params.depth)
+    for _ in range(rounds):
+        layout = inlay_layout(tess, retraction, offsets, surface)
+        shell = layout.beyond[:, 0]
+        rim = _rim_faces(layout.faces, shell)
+        radius = np.quantile(layout.fold[rim], 0.02) if rim.any() else np.inf
+        converge = min(params.clearance, params.clearance * (params.shell + params.clearance) / max(radius, 1e-9))
+        need = params.clearance + converge
+        gap = layout.nearest_approach(0)
+        if gap >= need - GAP_TOLERANCE:
+            return layout, offsets[0], gap
+        offsets[0] += need - gap + SHELL_MARGIN / 4
+        if params.n_steps and offsets[0] >= params.inlay:
+            raise ParameterError(f"the shells' edge would need {offsets[0]:.2f} mm from the skeleton's border to keep "
+                                 f"the clearance, more than --inlay {params.inlay:g} mm; use a larger --inlay")
+    return layout, offsets[0], gap
+
+
+def _rim_faces(faces: np.ndarray, keep: np.ndarray) -> np.ndarray:
+    """(m,) bool: faces of ``keep`` with a vertex on the boundary of the region ``keep``."""
+    rim_vertices = np.zeros(int(faces.max()) + 1, dtype=bool)
+    rim_vertices[boundary_edges(faces[keep]).ravel()] = True
+    return keep & rim_vertices[faces].any(axis=1)
+
+
+def _split_components(skeleton: Part) -> list[Part]:
+    """One part per connected piece of the skeleton (a model in several pieces has several)."""
+    import manifold3d as m3d
+
+    man = m3d.Manifold(m3d.Mesh(vert_properties=skeleton.vertices.astype(np.float32),
+                                tri_verts=skeleton.faces.astype(np.uint32)))
+    pieces = sorted(man.decompose(), key=lambda m: -m.volume())
+    if len(pieces) <= 1:
+        return [skeleton]
+    out = []
+    for k, piece in enumerate(pieces):
+        mesh = piece.to_mesh()
+        out.append(Part(f"skeleton_{k:02d}", np.asarray(mesh.vert_properties[:, :3], dtype=np.float64),
+                        np.asarray(mesh.tri_verts, dtype=np.int64), -1, float(piece.volume())))
+    return out

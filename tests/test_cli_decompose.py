@@ -1,0 +1,55 @@
+"""`tessera decompose`: parts on disk, closed and manifold, with a report; bad input refused early."""
+
+import json
+
+import numpy as np
+import pytest
+import trimesh
+
+from test_cli import run_cli
+
+pytest.importorskip("manifold3d", reason="decomposition needs manifold3d (pip install manifold3d)")
+
+
+@pytest.fixture(scope="module")
+def result(tmp_path_factory):
+    out = tmp_path_factory.mktemp("decompose")
+    code, stdout, stderr = run_cli(["-q", "decompose", "default", "--cells", "16", "--placement", "voxel",
+                                    "--backend", "numpy", "-o", str(out), "--json", "--png"])
+    assert code == 0, stderr
+    return out, json.loads(stdout)
+
+
+def test_writes_every_part_as_a_closed_solid(result):
+    out, report = result
+    shells = sorted((out / "shells").glob("shell_*.stl"))
+    assert len(shells) == report["cells"] == 16
+    assert (out / "skeleton.stl").exists() and (out / "preview.png").exists()
+    for entry in report["parts"]:
+        mesh = trimesh.load(entry["file"], force="mesh")
+        assert mesh.is_watertight and mesh.is_winding_consistent and mesh.volume > 0, entry["name"]
+        assert mesh.volume == pytest.approx(entry["volume_mm3"], rel=1e-3)
+        assert entry["watertight"]
+
+
+def test_report_holds_parameters_volumes_and_the_skin_comparison(result):
+    out, report = result
+    on_disk = json.loads((out / "report.json").read_text())
+    assert on_disk["volumes_mm3"] == report["volumes_mm3"]
+    assert report["parameters"]["clearance"] == 0.4 and report["parameters"]["steps"] == 2
+    v = report["volumes_mm3"]
+    assert v["saved"] == pytest.approx(v["solid_skin"] - v["total"])
+    assert set(report["timings_s"]) >= {"retraction", "layout", "shells", "skeleton"}
+
+
+def test_bad_parameters_fail_before_work(tmp_path):
+    for argv, word in ((["--shell", "0"], "shell"), (["--steps", "-2"], "steps"), (["--clearance", "-1"], "clearance")):
+        code, _, stderr = run_cli(["-q", "decompose", "default", "--cells", "8", "-o", str(tmp_path / "x"), *argv])
+        assert code == 2 and word in stderr and stderr.count("\n") == 1, stderr
+        assert not (tmp_path / "x").exists()
+
+
+def test_a_model_too_curved_for_the_skeleton_is_refused_with_the_place(tmp_path):
+    code, _, stderr = run_cli(["-q", "decompose", "default", "--size", "30", "--cells", "8", "--backend", "numpy",
+                               "-o", str(tmp_path / "y")])
+    assert code == 2 and "mm" in stderr, stderr
