@@ -296,6 +296,20 @@ def cmd_demo(args) -> int:
           f"in {tess.seconds_growth:.2f} s on {tess.backend} [{tess.device}]")
     for p in (ply, png, out / "tessellation.json"):
         print(f"  {p}")
+    from .decompose import decompose
+    from .fields import get_backend
+    from .partfiles import write_decomposition
+    from .parts import DecomposeParams
+
+    dec = decompose(tess, DecomposeParams(), get_backend(args.backend),
+                    progress=_StageProgress(not args.quiet, "decompose"))
+    report = write_decomposition(dec, out / "parts", png=True)
+    v = report["volumes_mm3"]
+    print(f"tessera demo: {len(dec.shells)} shells + skeleton, {v['total'] / 1000:.1f} cm^3 "
+          f"(a solid 1 mm skin: {v['solid_skin'] / 1000:.1f} cm^3), in {sum(dec.timings.values()):.1f} s")
+    for p in (out / "parts" / "skeleton.stl", out / "parts" / "shells", out / "parts" / "report.json",
+              out / "parts" / "preview.png"):
+        print(f"  {p}")
     return 0
 
 
