@@ -5,6 +5,7 @@
     tf.tessellate(ms, cells=30)          # adds layer 'spot_cells': 'cell' attribute, colours, quality
     tf.edit(ms, ops=[{"op": "remove", "cell": 4}])
     tf.relax(ms, iterations=2)
+    tf.decompose(ms)                     # one layer per part: skeleton, shell_000, ...
     tf.export_project(ms, "spot.mlp")    # a MeshLab project, one PLY per layer
 
 Importing this package imports pymeshlab, which cannot share a process with FreeCAD.
@@ -12,6 +13,7 @@ Importing this package imports pymeshlab, which cannot share a process with Free
 
 from .filters import (CELL_ATTRIBUTE, LAYER_SUFFIX, Session, edit, editor_of, forget, relax, session_of,
                       tessellate, tessera_layers)
+from .decompose import decompose, part_layers
 from .project import export_project, layer_ids, save_layer_ply
 from .registry import (FILTERS, FilterParameterError, FilterSpec, Param, format_filter_list, get_filter, load_all,
                        tessera_filter)
@@ -21,7 +23,7 @@ FILTER_NAMES = tuple(load_all())
 
 __all__ = [
     "CELL_ATTRIBUTE", "FILTERS", "FILTER_NAMES", "FilterParameterError", "FilterSpec", "LAYER_SUFFIX", "Param",
-    "ScriptError", "Session", "UnknownFilterError", "edit", "editor_of", "export_project", "forget",
-    "format_filter_list", "get_filter", "layer_ids", "load_all", "read_script", "relax", "run_script",
+    "ScriptError", "Session", "UnknownFilterError", "decompose", "edit", "editor_of", "export_project", "forget",
+    "format_filter_list", "get_filter", "layer_ids", "load_all", "part_layers", "read_script", "relax", "run_script",
     "save_layer_ply", "session_of", "tessellate", "tessera_filter", "tessera_layers",
 ]
