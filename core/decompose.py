@@ -14,15 +14,16 @@ from typing import Callable
 import numpy as np
 
 from .errors import ParameterError, TesseraError
+from .clearance import cut_shells_with_clearance
 from .inlay import InlayLayout, SurfaceOffsets, inlay_layout
-from .parts import SHELL_MARGIN, DecomposeParams, Part, shell_parts, skeleton_part
+from .parts import DecomposeParams, Part, shell_parts, skeleton_part
 from .reversal import Retraction, border_distance, cell_depth, retract
-from .solids import boundary_edges, check_solid, slab_between
+from .solids import check_solid, slab_between
 from .tessellation import Tessellation
 
 Progress = Callable[[float, str], None]
 MIN_OPENING = 1.0  # mm: the opening left in a cell's skeleton under its shell, at the deepest step
-GAP_TOLERANCE = 0.002  # mm below the clearance that the shell's edge may come, before it is moved
+GAP_TOLERANCE = 0.005  # mm below the clearance that a measured gap may stay before the shells are refused
 
 
 @dataclass
@@ -49,6 +50,21 @@ class Decomposition:
     def parts(self) -> list[Part]:
         return self.skeleton + self.shells
 
+    def gap_below(self) -> float:
+        """The smallest gap (mm) between a shell's bottom and the step under it: the clearance,
+        except where the surface turns more sharply than the mitre can follow (MAX_MITER), where
+        it is clearance x MAX_MITER x cos(angle between offset direction and face)."""
+        lay = self.layout
+        under = lay.beyond[:, 0]
+        if not under.any() or self.params.n_steps == 0:
+            return float(self.params.clearance)
+        faces, normals = lay.faces[under], lay.face_normal[under]
+        factor = np.ones(len(faces))
+        for k in range(3):
+            cos = -np.einsum("ij,ij->i", lay.directions[faces[:, k]], normals)
+            factor = np.minimum(factor, lay.miter[faces[:, k]] * np.maximum(cos, 0.0))
+        return float(self.params.clearance * factor.min())
+
     def solid_skin_volume(self) -> float:
         """mm^3 of a solid skin of the same outer surface and the shell's thickness."""
         layout = self.layout
@@ -70,6 +86,7 @@ class Decomposition:
                             "solid_skin": skin, "saved": skin - (skeleton + shells)},
             "shell_offset_mm": self.shell_offset,
             "side_gap_mm": self.side_gap,
+            "gap_below_mm": self.gap_below(),
             "border_width_mm": {"min": float(self.retraction.width.min()), "max": float(self.retraction.width.max())},
             "parts": [part_entry(p) for p in self.parts],
             "timings_s": dict(self.timings),
@@ -146,39 +163,31 @@ def decompose(tess: Tessellation, params: DecomposeParams | None = None, backend
     return Decomposition(tess, params, retraction, layout, shells, skeleton, offset, gap, timings)
 
 
-def _layout_with_clearance(tess: Tessellation, retraction: Retraction, params: DecomposeParams,
-                           rounds: int = 4) -> tuple[InlayLayout, float, float]:
-    """Cut the layout, moving the shells' edge further in until the gap to the skeleton's wall is
-    at least the clearance everywhere: along the straight edges between cut vertices (measured)
-    and down the walls, which converge by (depth / radius) on convex surfaces.
-
-    Returns the layout, the shell offset used (mm) and the side gap it gives at the surface (mm).
-    """
-    offsets = params.offsets()
+def _layout_with_clearance(tess: Tessellation, retraction: Retraction,
+                           params: DecomposeParams) -> tuple[InlayLayout, float, float]:
+    """Cut the steps' offsets, then the shells' edge with its clearance (``core.clearance``).
+    Returns the layout (shells' column first), the largest shell offset used (mm) and the
+    smallest gap measured between shells and skeleton wall (mm); a gap that stays short of
+    the clearance is refused, saying where."""
     ctx = tess.context
     surface = SurfaceOffsets.of(ctx.vertices, ctx.faces, smoothing=2 * params.depth, depth=params.depth)
-    for _ in range(rounds):
-        layout = inlay_layout(tess, retraction, offsets, surface)
-        shell = layout.beyond[:, 0]
-        rim = _rim_faces(layout.faces, shell)
-        radius = np.quantile(layout.fold[rim], 0.02) if rim.any() else np.inf
-        converge = min(params.clearance, params.clearance * (params.shell + params.clearance) / max(radius, 1e-9))
-        need = params.clearance + converge
-        gap = layout.nearest_approach(0)
-        if gap >= need - GAP_TOLERANCE:
-            return layout, offsets[0], gap
-        offsets[0] += need - gap + SHELL_MARGIN / 4
-        if params.n_steps and offsets[0] >= params.inlay:
-            raise ParameterError(f"the shells' edge would need {offsets[0]:.2f} mm from the skeleton's border to keep "
-                                 f"the clearance, more than --inlay {params.inlay:g} mm; use a larger --inlay")
-    return layout, offsets[0], gap
-
-
-def _rim_faces(faces: np.ndarray, keep: np.ndarray) -> np.ndarray:
-    """(m,) bool: faces of ``keep`` with a vertex on the boundary of the region ``keep``."""
-    rim_vertices = np.zeros(int(faces.max()) + 1, dtype=bool)
-    rim_vertices[boundary_edges(faces[keep]).ravel()] = True
-    return keep & rim_vertices[faces].any(axis=1)
+    step_offsets = params.offsets()[1:]
+    start = params.offsets()[0]
+    steps = inlay_layout(tess, retraction, step_offsets, surface).aligned_to_border(
+        reach=max(params.reach, start + params.clearance), blend=2 * params.depth)
+    layout, gaps, margin = cut_shells_with_clearance(steps, params.clearance, params.shell, start)
+    gap = min(gaps.at_surface, gaps.at_depth)
+    if gap < params.clearance - GAP_TOLERANCE:
+        x, y, z = gaps.points[np.argmin(gaps.gap)]
+        raise TesseraError(f"the shells' clearance cannot be kept at ({x:.1f}, {y:.1f}, {z:.1f}) mm: {gap:.2f} mm "
+                           f"instead of {params.clearance:g} mm, where the surface bends sharply; smooth the model there "
+                           "or use a smaller --shell")
+    rim = layout.rim_edges(0)
+    widest = start + float(margin(layout.vertices[np.unique(rim)]).max()) if len(rim) else start
+    if params.n_steps and widest >= params.inlay:
+        raise ParameterError(f"the shells' edge needs {widest:.2f} mm from the skeleton's border to keep the clearance "
+                             f"somewhere, more than --inlay {params.inlay:g} mm; use a larger --inlay")
+    return layout, widest, gap
 
 
 def _split_components(skeleton: Part) -> list[Part]:

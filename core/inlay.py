@@ -11,15 +11,16 @@ offsets of two layers over the same face are exactly parallel.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
-from typing import Sequence
+from typing import Callable, Sequence
 
 import numpy as np
 
 from .errors import TesseraError
 from .isolines import SegmentDistance, level_segment_ends, split_by_level
 from .reversal import Retraction
-from .solids import boundary_edges, depth_limit, fold_depth, offset_directions
+from .solids import MAX_MITER, boundary_edges, depth_limit, fold_depth, offset_directions
 from .tessellation import Tessellation
 
 
@@ -33,11 +34,13 @@ class InlayLayout:
     distance : (n,) mm from the border into the cell (exact at cut vertices; < 0 in the band)
     fold : (m,) mm, the depth at which each face's offset would turn over (its growth-mesh parent's:
         the cuts' slivers would make it noisy); about the local radius of curvature
+    face_normal : (m, 3) unit outward normal of each face (its growth-mesh parent's, likewise)
     limit : (n,) mm, how deep each vertex may be offset (``solids.depth_limit``; a cut vertex takes
         its edge's smaller one)
+    vertex_cell : (n,) the cell each vertex lies in (band vertices: the growth label)
     cell : (m,) the cell of each face, -1 for faces in the skeleton's band
     beyond : (m, L) bool, face lies further into its cell than offset ``offsets[l]``
-    offsets : (L,) mm, the offsets cut along, in the order given
+    offsets : (L,) mm, the offsets cut along (a local extra offset may have been added to one)
     to_border : the distance to the border (points (p, 3) mm, their cells (p,)) -> (p,) mm
     """
 
@@ -47,72 +50,119 @@ class InlayLayout:
     miter: np.ndarray
     distance: np.ndarray
     fold: np.ndarray
+    face_normal: np.ndarray
     limit: np.ndarray
+    vertex_cell: np.ndarray
     cell: np.ndarray
     beyond: np.ndarray
     offsets: tuple[float, ...]
     to_border: SegmentDistance
 
-    def displacement(self, depth: float, gap: float = 0.0, pivot: float = 0.0,
-                     scale: np.ndarray | None = None) -> np.ndarray:
+    def displacement(self, depth: float, gap: float = 0.0) -> np.ndarray:
         """(n, 3) mm: each vertex moved ``depth`` inward plus a mitred ``gap`` (which stays at
-        least ``gap`` thick across every face); with ``scale`` (n,) the depth below ``pivot`` is
-        compressed by it (where the surface is too curved or too thin for the full depth)."""
-        z = np.full(len(self.vertices), float(depth))
-        if scale is not None and depth > pivot:
-            z = pivot + (depth - pivot) * scale
-        return self.directions * (z + self.miter * gap)[:, None]
+        least ``gap`` thick across every face)."""
+        return self.directions * (depth + self.miter * gap)[:, None]
 
     def within(self, level: int) -> np.ndarray:
         """(m,) bool: faces nearer the border than offset ``level`` (band included); -1: the band only."""
         return self.cell < 0 if level < 0 else ~self.beyond[:, level]
 
-    def nearest_approach(self, level: int, samples: int = 8) -> float:
-        """The smallest distance (mm) to the border along the edge of offset ``level``: its cut
-        vertices lie at the offset, but the straight edges between them can come nearer where
-        the border bends (sampled at ``samples`` points per edge)."""
-        keep = self.beyond[:, level]
-        edges = boundary_edges(self.faces[keep])
-        if len(edges) == 0:
-            return np.inf
-        owner = np.zeros(len(self.vertices), dtype=np.int64)
-        owner[self.faces[keep].ravel()] = np.repeat(self.cell[keep], 3)
-        t = (np.arange(samples) + 0.5) / samples
-        a, b = self.vertices[edges[:, 0]], self.vertices[edges[:, 1]]
-        pts = (a[:, None] * (1 - t)[None, :, None] + b[:, None] * t[None, :, None]).reshape(-1, 3)
-        return float(self.to_border(pts, np.repeat(owner[edges[:, 0]], samples)).min())
+    def cut(self, offset: float, extra: Callable[[np.ndarray], np.ndarray] | None = None,
+            first: bool = False) -> "InlayLayout":
+        """This layout cut once more, at ``offset`` mm from the border plus ``extra(points (p, 3))``
+        mm where given (a local margin, >= 0, smooth); its column goes last (or first)."""
+        if not offset > 0:
+            raise TesseraError(f"inlay offsets must be > 0 mm, got {offset}")
+        more = extra or (lambda p: np.zeros(len(p)))
+        vcell, dist = self.vertex_cell, self.distance
+
+        def exact(points: np.ndarray, edges: np.ndarray) -> np.ndarray:
+            return self.to_border(points, vcell[edges[:, 0]]) - more(points)
+
+        values = np.where(dist < 0, -1.0, dist - more(self.vertices))
+        s = split_by_level(self.vertices, self.faces, values, offset, exact=exact)
+        a, b = s.parents[:, 0], s.parents[:, 1]
+        new_cell = vcell[np.where(dist[a] >= dist[b], a, b)]
+        new_pts = s.vertices[len(self.vertices):]
+        new_dist = self.to_border(new_pts, new_cell) if len(new_pts) else np.zeros(0)
+        column = s.above[:, None]
+        beyond = np.column_stack([column, self.beyond[s.source]] if first else [self.beyond[s.source], column])
+        offsets = (float(offset),) + self.offsets if first else self.offsets + (float(offset),)
+        return InlayLayout(s.vertices, s.faces, s.interpolate(self.directions), s.interpolate(self.miter),
+                           np.concatenate([dist, new_dist]), self.fold[s.source], self.face_normal[s.source],
+                           _edge_min(self.limit, s.parents),
+                           np.concatenate([vcell, new_cell]), self.cell[s.source], beyond, offsets, self.to_border)
+
+    def aligned_to_border(self, reach: float, blend: float) -> "InlayLayout":
+        """This layout with the offset directions of every vertex within ``reach`` mm of the border
+        taken from the nearest border point (blending back to its own over ``blend`` mm further):
+        the walls of the staircase and the shells' sides then run parallel to the skeleton's wall,
+        instead of converging where the surface bends. The mitre follows the new directions."""
+        border = self.border_edges()
+        if len(border) == 0:
+            return self
+        near = SegmentDistance(self.vertices[border], groups=self.vertex_cell[border[:, 0]])
+        inside = np.flatnonzero(self.distance > 0)
+        _, seg, u = near.nearest(self.vertices[inside], self.vertex_cell[inside])
+        at_border = (1 - u)[:, None] * self.directions[border[seg, 0]] + u[:, None] * self.directions[border[seg, 1]]
+        alpha = np.clip(1 - (self.distance[inside] - reach) / max(blend, 1e-9), 0.0, 1.0)[:, None]
+        directions = self.directions.copy()
+        mixed = alpha * at_border + (1 - alpha) * directions[inside]
+        directions[inside] = mixed / np.maximum(np.linalg.norm(mixed, axis=1, keepdims=True), 1e-300)
+        cos = np.ones(len(self.vertices))
+        for k in range(3):
+            np.minimum.at(cos, self.faces[:, k], -np.einsum("ij,ij->i", directions[self.faces[:, k]], self.face_normal))
+        miter = 1.0 / np.clip(cos, 1.0 / MAX_MITER, 1.0)
+        return dataclasses.replace(self, directions=directions, miter=miter)
+
+    def border_edges(self) -> np.ndarray:
+        """(k, 2) the skeleton border's edges (the band's boundary), as cut vertices; the
+        surface's own open boundaries (holes) are not borders."""
+        return self._not_open(boundary_edges(self.faces[self.cell >= 0]))
+
+    def rim_edges(self, level: int) -> np.ndarray:
+        """(k, 2) the edges of offset ``level`` (the boundary of the faces beyond it, less holes)."""
+        return self._not_open(boundary_edges(self.faces[self.beyond[:, level]]))
+
+    def _not_open(self, edges: np.ndarray) -> np.ndarray:
+        """Drop the edges that lie on the surface's open boundary."""
+        open_edges = boundary_edges(self.faces)
+        if len(open_edges) == 0 or len(edges) == 0:
+            return edges
+        n = len(self.vertices)
+        key = lambda e: np.minimum(e[:, 0], e[:, 1]) * n + np.maximum(e[:, 0], e[:, 1])  # noqa: E731
+        return edges[~np.isin(key(edges), key(open_edges))]
 
 
 @dataclass(frozen=True)
 class SurfaceOffsets:
     """Per-vertex offset data of the growth mesh, shared by every layout cut from it.
-    directions (n, 3), miter (n,), limit (n,) as in InlayLayout; fold (m,) per growth face."""
+    directions (n, 3), miter (n,), limit (n,) as in InlayLayout; fold (m,), face_normal (m, 3) per growth face."""
 
     directions: np.ndarray
     miter: np.ndarray
     fold: np.ndarray
+    face_normal: np.ndarray
     limit: np.ndarray
 
     @classmethod
     def of(cls, vertices: np.ndarray, faces: np.ndarray, smoothing: float, depth: float) -> "SurfaceOffsets":
         """``smoothing`` (mm) as in ``solids.offset_directions``; ``depth`` (mm) the deepest offset wanted."""
         directions, miter = offset_directions(vertices, faces, smoothing)
-        return cls(directions, miter, fold_depth(vertices, faces, directions),
+        fn = np.cross(vertices[faces[:, 1]] - vertices[faces[:, 0]], vertices[faces[:, 2]] - vertices[faces[:, 0]])
+        fn /= np.maximum(np.linalg.norm(fn, axis=1, keepdims=True), 1e-300)
+        return cls(directions, miter, fold_depth(vertices, faces, directions), fn,
                    depth_limit(vertices, faces, directions, depth))
 
 
-def inlay_layout(tess: Tessellation, retraction: Retraction, offsets: Sequence[float],
+def inlay_layout(tess: Tessellation, retraction: Retraction, offsets: Sequence[float] = (),
                  surface: SurfaceOffsets | None = None) -> InlayLayout:
     """Cut the growth mesh along the retracted border and along its offsets (mm, each > 0);
     ``surface``: its offset data (default: unsmoothed normals, limits for 1 mm)."""
-    offsets = tuple(float(o) for o in offsets)
-    if any(not o > 0 for o in offsets):
-        raise TesseraError(f"inlay offsets must be > 0 mm, got {offsets}")
     ctx = tess.context
     verts, faces = ctx.vertices, ctx.faces
     base = retraction.state.base
     surface = surface or SurfaceOffsets.of(verts, faces, 0.0, 1.0)
-    directions, miter, fold, limit = surface.directions, surface.miter, surface.fold, surface.limit
 
     split = split_by_level(verts, faces, base - 0.5)
     n = len(verts)
@@ -123,44 +173,21 @@ def inlay_layout(tess: Tessellation, retraction: Retraction, offsets: Sequence[f
         raise TesseraError("the retracted borders are empty: there is no skeleton to build (more cells?)")
     to_border = SegmentDistance(split.vertices[ends], groups=vcell[ends[:, 0]])
 
-    verts_c = split.vertices
-    dirs_c = split.interpolate(directions)
-    miter_c = split.interpolate(miter)
-    limit = _edge_min(limit, split.parents)
-    source = split.source
     in_band = np.concatenate([base > 0.5, np.zeros(len(split.parents), dtype=bool)])
     dist = np.where(in_band, -1.0, 0.0)
     interior = np.flatnonzero(~in_band[:n])
-    dist[interior] = to_border(verts_c[interior], vcell[interior])
-    faces_c = split.faces
-    face_band = split.above.copy()
-    beyond = np.zeros((len(faces_c), 0), dtype=bool)
-
-    for level in offsets:
-        cells_now = vcell
-
-        def exact(points: np.ndarray, edges: np.ndarray, cells=cells_now) -> np.ndarray:
-            return to_border(points, cells[edges[:, 0]])
-
-        values = np.where(dist < 0, -1.0, dist)
-        s = split_by_level(verts_c, faces_c, values, level, exact=exact)
-        new_cell = vcell[np.where(dist[s.parents[:, 0]] >= dist[s.parents[:, 1]], s.parents[:, 0], s.parents[:, 1])]
-        new_pts = s.vertices[len(verts_c):]
-        new_dist = to_border(new_pts, new_cell) if len(new_pts) else np.zeros(0)
-        dirs_c = s.interpolate(dirs_c)
-        miter_c = s.interpolate(miter_c)
-        limit = _edge_min(limit, s.parents)
-        source = source[s.source]
-        beyond = np.column_stack([beyond[s.source], s.above])
-        face_band = face_band[s.source]
-        vcell = np.concatenate([vcell, new_cell])
-        dist = np.concatenate([dist, new_dist])
-        verts_c, faces_c = s.vertices, s.faces
-
+    dist[interior] = to_border(split.vertices[interior], vcell[interior])
     # a face's cell: that of its vertex deepest in a cell (band faces: -1)
-    deepest = np.take_along_axis(faces_c, np.argmax(dist[faces_c], axis=1)[:, None], axis=1)[:, 0]
-    fcell = np.where(face_band, -1, vcell[deepest])
-    return InlayLayout(verts_c, faces_c, dirs_c, miter_c, dist, fold[source], limit, fcell.astype(np.int64), beyond, offsets, to_border)
+    deepest = np.take_along_axis(split.faces, np.argmax(dist[split.faces], axis=1)[:, None], axis=1)[:, 0]
+    fcell = np.where(split.above, -1, vcell[deepest]).astype(np.int64)
+    layout = InlayLayout(split.vertices, split.faces, split.interpolate(surface.directions),
+                         split.interpolate(surface.miter), dist, surface.fold[split.source],
+                         surface.face_normal[split.source],
+                         _edge_min(surface.limit, split.parents), vcell, fcell,
+                         np.zeros((len(split.faces), 0), dtype=bool), (), to_border)
+    for offset in offsets:
+        layout = layout.cut(float(offset))
+    return layout
 
 
 def _edge_min(values: np.ndarray, parents: np.ndarray) -> np.ndarray:

@@ -153,25 +153,33 @@ class SegmentDistance:
 
     def __call__(self, points: np.ndarray, groups: np.ndarray | None = None) -> np.ndarray:
         """(p,) distance of each point (p, 3) to the nearest segment (of its group (p,))."""
+        return self.nearest(points, groups)[0]
+
+    def nearest(self, points: np.ndarray, groups: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The nearest segment of each point (p, 3): distance (p,) mm (inf if its group has no
+        segment), segment index (p,) and position u (p,) in [0, 1] along it."""
         points = np.asarray(points, dtype=np.float64)
         if len(points) == 0 or self.k == 0:
-            return np.full(len(points), np.inf)
+            return np.full(len(points), np.inf), np.zeros(len(points), dtype=np.int64), np.zeros(len(points))
         query = points
         if self.grouped:
             if groups is None:
                 raise ValueError("this SegmentDistance is grouped: pass the points' groups")
             query = np.column_stack([points, _GROUP_GAP * np.asarray(groups, dtype=np.float64)])
         _, idx = self.tree.query(query, k=self.k)
-        seg = self.owner[np.asarray(idx).reshape(len(points), -1)]           # (p, k)
+        idx = np.asarray(idx).reshape(len(points), -1)
+        seg = self.owner[idx]                                                 # (p, k)
         a, b = self.a[seg], self.b[seg]
         ab = b - a
         u = np.einsum("pki,pki->pk", points[:, None] - a, ab) / np.maximum(np.einsum("pki,pki->pk", ab, ab), 1e-300)
-        closest = a + np.clip(u, 0, 1)[..., None] * ab
-        out = np.linalg.norm(points[:, None] - closest, axis=2).min(axis=1)
+        u = np.clip(u, 0, 1)
+        dist = np.linalg.norm(points[:, None] - (a + u[..., None] * ab), axis=2)
+        best = np.argmin(dist, axis=1)
+        rows = np.arange(len(points))
+        out = dist[rows, best]
         if self.grouped:  # a group with no segments: the nearest samples belong to other groups
-            near = np.asarray(idx).reshape(len(points), -1)[:, 0]
-            out[self.tree.data[near, 3] != query[:, 3]] = np.inf
-        return out
+            out[self.tree.data[idx[:, 0], 3] != query[:, 3]] = np.inf
+        return out, seg[rows, best], u[rows, best]
 
 
 def isoline_segments(vertices: np.ndarray, faces: np.ndarray, f: np.ndarray, level: float = 0.0,

@@ -159,17 +159,27 @@ def shell_parts(layout: InlayLayout, params: DecomposeParams, n_cells: int) -> l
     return parts
 
 
-def step_scale(layout: InlayLayout, params: DecomposeParams) -> np.ndarray:
-    """(n,) how much of the steps' full rise each vertex can take (1: all of it): the steps are
-    compressed where the surface is too curved or too thin for the skeleton's full depth
-    (``InlayLayout.limit``); the shell and its clearance never are."""
-    if params.n_steps == 0:
-        return np.ones(len(layout.vertices))
-    top = params.shell + layout.miter * params.clearance
-    return np.clip((layout.limit - top) / (params.n_steps * params.rise), 0.0, 1.0)
+def skeleton_depths(layout: InlayLayout, params: DecomposeParams) -> tuple[np.ndarray, np.ndarray]:
+    """Each vertex's depth (mm) at each level of the profile, compressed where the surface is too
+    curved or too thin for the skeleton's full depth (``InlayLayout.limit``): (n, j) depths and
+    (n,) the share of the compressible depth each vertex keeps (1: all of it).
+
+    In the band (nothing above it) the whole depth compresses; under a shell only the steps below
+    the shell and its clearance do, so the clearance is never given up.
+    """
+    _, profile = params.profile()
+    miter = layout.miter[:, None]
+    full = np.stack([np.full(len(layout.vertices), d) for d, _ in profile], axis=1) + miter * \
+        np.array([g for _, g in profile])[None, :]                   # (n, j), mitred gaps included
+    deepest = full[:, -1]
+    band = layout.distance <= 0
+    pivot = np.where(band, 0.0, params.shell + layout.miter * params.clearance if params.n_steps else 0.0)
+    share = np.clip((layout.limit - pivot) / np.maximum(deepest - pivot, 1e-9), 0.0, 1.0)
+    depths = np.where(full > pivot[:, None], pivot[:, None] + (full - pivot[:, None]) * share[:, None], full)
+    return depths, share
 
 
-MIN_STEP_SCALE = 0.1  # below this the steps are too compressed to print: refuse, saying where
+MIN_STEP_SCALE = 0.1  # below this share the skeleton is too compressed to print: refuse, saying where
 
 
 def skeleton_part(layout: InlayLayout, params: DecomposeParams) -> Part:
@@ -177,21 +187,20 @@ def skeleton_part(layout: InlayLayout, params: DecomposeParams) -> Part:
     outer surface, each step's tread (its footprint less the one above) at the step's depth, a
     riser along each footprint's edge down to the next depth, and the last footprint's bottom.
     Where the surface curves tighter (or the wall is thinner) than the skeleton is deep, the
-    steps are compressed (``step_scale``); too little room is refused, saying where."""
-    scale = step_scale(layout, params)
-    levels, depths = params.profile()
+    skeleton is compressed (``skeleton_depths``); too little room is refused, saying where."""
+    depths, share = skeleton_depths(layout, params)
+    levels, _ = params.profile()
     regions = [layout.within(level) for level in levels]          # nested footprints, (m,) bool each
     used = np.unique(layout.faces[regions[-1]])
-    worst = used[np.argmin(scale[used])]
-    if scale[worst] < MIN_STEP_SCALE:
+    worst = used[np.argmin(share[used])]
+    if share[worst] < MIN_STEP_SCALE:
         x, y, z = layout.vertices[worst]
         raise TesseraError(f"the skeleton: the surface at ({x:.1f}, {y:.1f}, {z:.1f}) mm is too curved or too thin "
                            f"for {params.depth:g} mm deep steps (room for {layout.limit[worst]:.2f} mm); use fewer "
                            "--steps, a smaller --rise or a larger model")
     n = len(layout.vertices)
-    pivot = params.shell if params.n_steps else 0.0
-    copies = np.concatenate([layout.vertices + layout.displacement(*depth, pivot=pivot, scale=scale)
-                             for depth in depths])                  # copy j of vertex v: j * n + v
+    copies = np.concatenate([layout.vertices + layout.directions * depths[:, [j]]
+                             for j in range(depths.shape[1])])       # copy j of vertex v: j * n + v
     faces = []
     previous = np.zeros(len(layout.faces), dtype=bool)
     for j, region in enumerate(regions):
