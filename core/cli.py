@@ -106,6 +106,19 @@ def _parser() -> argparse.ArgumentParser:
     dc.add_argument("--json", action="store_true", help="print the report as JSON on stdout")
     dc.add_argument("--png", action="store_true", help="also render DIR/preview.png")
 
+    fb = sub.add_parser("fabricate", help="cut, connect, label and pack the parts of a decomposition")
+    fb.add_argument("mesh", help="input mesh, 'default' for the built-in model, or a .tess file")
+    _add_tessellation_options(fb)
+    _add_decompose_options(fb)
+    fb.add_argument("--build-volume", type=float, nargs=3, default=[380.0, 284.0, 380.0], metavar=("X", "Y", "Z"),
+                    help="printer build volume, mm (default HP 5200: 380 284 380)")
+    fb.add_argument("--cuts", default="all", help="which arms to cut: all, fit, or a cuts.json file (default all)")
+    fb.add_argument("--connector", default="bolt:M3", help="bolt:M2..M5[:fit], snap, pin or none (default bolt:M3)")
+    fb.add_argument("--spacing", type=float, default=3.0, help="gap between packed parts, mm (default 3)")
+    fb.add_argument("--no-labels", action="store_true", help="do not deboss the numbers")
+    fb.add_argument("-o", "--output", required=True, help="output folder")
+    fb.add_argument("--json", action="store_true", help="print the report as JSON on stdout")
+
     d = sub.add_parser("demo", help="run the pipeline on the built-in default model")
     d.add_argument("-o", "--output", default="tessera-demo", help="output folder (default ./tessera-demo)")
     d.add_argument("--cells", type=int, default=40)
@@ -282,6 +295,42 @@ def cmd_decompose(args) -> int:
     return 0
 
 
+def cmd_fabricate(args) -> int:
+    from .decompose import decompose
+    from .fabfiles import write_fabrication
+    from .fabricate import FabricateParams, fabricate
+    from .fields import get_backend
+
+    out = Path(args.output)
+    if out.exists() and not out.is_dir():
+        raise TesseraError(f"{out}: exists and is not a folder; give a folder for the parts")
+    params = _decompose_params(args)
+    fparams = FabricateParams(build_volume=tuple(args.build_volume), cuts=args.cuts, connector=args.connector,
+                              spacing=args.spacing, labels=not args.no_labels)
+    if fparams.cuts not in ("all", "fit") and not Path(fparams.cuts).is_file():
+        raise TesseraError(f"--cuts {fparams.cuts}: not 'all', 'fit' or an existing cuts file")
+    tess = _source_tessellation(args, not args.quiet)
+    progress = _StageProgress(not args.quiet, "fabricate")
+    dec = decompose(tess, params, get_backend(args.backend), progress=_StageProgress(not args.quiet, "decompose"))
+    fab = fabricate(dec, fparams, progress=progress)
+    report = write_fabrication(fab, out)
+    if args.json:
+        print(json.dumps(report, default=float))
+    else:
+        _print_fabrication(report, out)
+    return 0
+
+
+def _print_fabrication(report: dict, out: Path) -> None:
+    builds = report["builds"]
+    dense = ", ".join(f"{100 * b['packed_density']:.1f}%" for b in builds)
+    print(f"tessera fabricate: {report['shells']} shells + {report['junctions']} junctions in {len(builds)} build(s) "
+          f"({dense} dense up to their height); "
+          f"{report['connectors_joined']} connectors joined; see {out / 'assembly.md'}")
+    for name in ("parts", "builds", "parts.csv", "parts.json", "assembly.md", "cuts.json", "report.json"):
+        print(f"  {out / name}")
+
+
 def cmd_demo(args) -> int:
     out = Path(args.output)
     if out.exists() and not out.is_dir():
@@ -306,13 +355,18 @@ def cmd_demo(args) -> int:
 
     dec = decompose(tess, DecomposeParams(), get_backend(args.backend),
                     progress=_StageProgress(not args.quiet, "decompose"))
-    report = write_decomposition(dec, out / "parts", png=True)
+    report = write_decomposition(dec, out / "decomposition", png=True)
     v = report["volumes_mm3"]
     print(f"tessera demo: {len(dec.shells)} shells + skeleton, {v['total'] / 1000:.1f} cm^3 "
           f"(a solid 1 mm skin: {v['solid_skin'] / 1000:.1f} cm^3), in {sum(dec.timings.values()):.1f} s")
-    for p in (out / "parts" / "skeleton.stl", out / "parts" / "shells", out / "parts" / "report.json",
-              out / "parts" / "preview.png"):
+    for p in (out / "decomposition" / "skeleton.stl", out / "decomposition" / "shells",
+              out / "decomposition" / "report.json", out / "decomposition" / "preview.png"):
         print(f"  {p}")
+    from .fabfiles import write_fabrication
+    from .fabricate import fabricate
+
+    fab = fabricate(dec, progress=_StageProgress(not args.quiet, "fabricate"))
+    _print_fabrication(write_fabrication(fab, out / "fabrication"), out / "fabrication")
     return 0
 
 
@@ -339,7 +393,8 @@ def main(argv: list[str] | None = None) -> int:
     args.quiet = getattr(args, "quiet", False)
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                         format="tessera: %(message)s", stream=sys.stderr)
-    commands = {"tessellate": cmd_tessellate, "edit": cmd_edit, "decompose": cmd_decompose, "demo": cmd_demo,
+    commands = {"tessellate": cmd_tessellate, "edit": cmd_edit, "decompose": cmd_decompose,
+                "fabricate": cmd_fabricate, "demo": cmd_demo,
                 "info": cmd_info, "devices": cmd_devices}
     return run_reporting_errors("tessera", lambda: commands[args.command](args))
 

@@ -55,7 +55,8 @@ def write_stl(path: str | os.PathLike, vertices: np.ndarray, faces: np.ndarray, 
     n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
     rec = np.zeros(len(f), dtype=[("normal", "<f4", (3,)), ("corners", "<f4", (3, 3)), ("attr", "<u2")])
     rec["normal"], rec["corners"] = n, tri
-    header = name.encode("ascii", "replace")[:80].ljust(80, b" ")
+    # a header starting with "solid" would make some readers take the file for ASCII STL
+    header = f"binary STL {name}".encode("ascii", "replace")[:80].ljust(80, b" ")
     with atomic_write(path) as fh:
         fh.write(header)
         fh.write(np.uint32(len(f)).tobytes())
@@ -141,4 +142,5 @@ def write_build_3mf(path: str | os.PathLike, parts: Sequence, packing, build: in
         objects.append((name, v, f))
         transforms.append(transform)
     x, y, z = packing.volume
-    return write_3mf(path, objects, transforms, title=f"build {build + 1} of {len(packing.builds)} ({x:g} x {y:g} x {z:g} mm)")
+    title = f"build {build + 1} of {len(packing.builds)} ({x:g} x {y:g} x {z:g} mm)"
+    return write_3mf(path, objects, transforms, title=title)

@@ -17,6 +17,8 @@ front: the number of borders between placed and not yet placed cells, at its wor
 
 from __future__ import annotations
 
+import contextlib
+import ctypes
 import warnings
 from dataclasses import dataclass
 
@@ -57,22 +59,49 @@ def _check_mesh(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np
     return vertices, faces
 
 
-def mesh_adjacency(n_vertices: int, faces: np.ndarray) -> sp.csr_matrix:
-    """Binary vertex adjacency of a triangle mesh: 1 where two vertices share an edge.
-
-    faces : (m, 3) int; returns (n, n) csr float64, symmetric, zero diagonal, sorted indices.
-    """
+def _adjacency_pattern(n_vertices: int, faces: np.ndarray) -> sp.csr_matrix:
+    """(n, n) boolean csr: True where two vertices share an edge; sorted indices."""
     idx = np.int32 if n_vertices < 2**31 else np.int64
     a = faces.astype(idx, copy=False).ravel()
     b = faces[:, [1, 2, 0]].astype(idx, copy=False).ravel()
     rows = np.concatenate([a, b])
     cols = np.concatenate([b, a])
     del a, b
-    A = sp.csr_matrix((np.ones(len(rows)), (rows, cols)), shape=(n_vertices, n_vertices))
-    del rows, cols
+    # boolean entries: duplicates merge by "or", and the conversion moves 1 byte an entry, not 8
+    A = sp.csr_matrix((np.ones(len(rows), dtype=bool), (rows, cols)), shape=(n_vertices, n_vertices))
     A.sum_duplicates()
-    A.data[:] = 1.0
     return A
+
+
+def mesh_adjacency(n_vertices: int, faces: np.ndarray) -> sp.csr_matrix:
+    """Binary vertex adjacency of a triangle mesh: 1 where two vertices share an edge.
+
+    faces : (m, 3) int; returns (n, n) csr float64, symmetric, zero diagonal, sorted indices.
+    """
+    A = _adjacency_pattern(n_vertices, faces)
+    return sp.csr_matrix((np.ones(A.nnz), A.indices, A.indptr), shape=A.shape)
+
+
+def _graph_laplacian(A: sp.csr_matrix) -> sp.csr_matrix:
+    """Degree minus adjacency, written straight into CSR arrays from the sorted adjacency
+    pattern A (twice as fast as ``diags(d) - W`` at 14M vertices, and no float copy of A)."""
+    n = A.shape[0]
+    deg = np.diff(A.indptr)
+    row = np.repeat(np.arange(n, dtype=A.indices.dtype), deg)
+    after = A.indices > row  # entries right of the diagonal move one further
+    pos = np.arange(A.nnz, dtype=np.int64)
+    pos += row
+    pos += after
+    diag = A.indptr[:-1].astype(np.int64) + np.arange(n) + (deg - np.bincount(row[after], minlength=n))
+    del row, after
+    indices = np.empty(A.nnz + n, dtype=A.indices.dtype)
+    data = np.empty(A.nnz + n)
+    indices[pos] = A.indices
+    data[pos] = -1.0
+    del pos
+    indices[diag] = np.arange(n)
+    data[diag] = deg
+    return sp.csr_matrix((data, indices, A.indptr.astype(np.int64) + np.arange(n + 1)), shape=(n, n))
 
 
 def mesh_laplacian(vertices: np.ndarray, faces: np.ndarray, kind: str = "graph") -> sp.csr_matrix:
@@ -82,16 +111,40 @@ def mesh_laplacian(vertices: np.ndarray, faces: np.ndarray, kind: str = "graph")
     kind : 'graph' (combinatorial: degree minus adjacency; fast, what wavefront ordering is
         about) or 'cotan' (clamped cotangent weights of core.operators; geometric, pair it with
         the lumped mass matrix)
-    returns : (n, n) csr float64
+    returns : (n, n) csr float64, sorted indices
     """
     vertices, faces = _check_mesh(vertices, faces)
     if kind == "graph":
-        W = mesh_adjacency(len(vertices), faces)
-    elif kind == "cotan":
-        W = ops.cotangent_weights(vertices, faces)
-    else:
-        raise ParameterError(f"Laplacian kind must be one of {', '.join(LAPLACIANS)}, got {kind!r}")
-    return ops.stiffness(W)
+        return _graph_laplacian(_adjacency_pattern(len(vertices), faces))
+    if kind == "cotan":
+        return ops.stiffness(ops.cotangent_weights(vertices, faces))
+    raise ParameterError(f"Laplacian kind must be one of {', '.join(LAPLACIANS)}, got {kind!r}")
+
+
+@contextlib.contextmanager
+def _reuse_freed_memory():
+    """While the block runs, glibc keeps freed memory for reuse instead of unmapping it.
+
+    LOBPCG and the V-cycle allocate fresh n-vectors every iteration; glibc serves blocks over
+    32 MB with new mappings, and faulting those pages in costs more than the arithmetic on
+    them (measured: 14M vertices, 56 s -> 43 s on the 2-core VM). Afterwards the settings go
+    back to glibc's defaults and the freed memory is returned. No-op where glibc is absent.
+    """
+    try:
+        libc = ctypes.CDLL("libc.so.6")
+        mallopt, malloc_trim = libc.mallopt, libc.malloc_trim
+    except (OSError, AttributeError):
+        yield
+        return
+    m_trim_threshold, m_mmap_max = -1, -4
+    mallopt(m_mmap_max, 0)
+    mallopt(m_trim_threshold, 2**31 - 1)
+    try:
+        yield
+    finally:
+        mallopt(m_mmap_max, 65536)
+        mallopt(m_trim_threshold, 128 * 1024)
+        malloc_trim(0)
 
 
 # ----------------------------------------------------------------------------- Fiedler vector
@@ -166,6 +219,28 @@ def _hierarchy(L: sp.csr_matrix, max_coarse: int = 400):
     return ml
 
 
+def _vcycle(ml, start: int):
+    """One V-cycle of the hierarchy from level ``start`` down, as a LinearOperator: what
+    ``ml.aspreconditioner()`` applies, without the two residual norms pyamg's ``solve``
+    computes around every cycle (two extra fine-level products per LOBPCG iteration)."""
+    from scipy.sparse.linalg import LinearOperator
+
+    levels = ml.levels
+
+    def cycle(k: int, b: np.ndarray) -> np.ndarray:
+        lv = levels[k]
+        if k == len(levels) - 1:
+            return np.asarray(ml.coarse_solver(lv.A, b)).reshape(b.shape)
+        x = np.zeros_like(b)
+        lv.presmoother(lv.A, x, b)
+        x += lv.P @ cycle(k + 1, lv.R @ (b - lv.A @ x))
+        lv.postsmoother(lv.A, x, b)
+        return x
+
+    n = levels[start].A.shape[0]
+    return LinearOperator((n, n), matvec=lambda b: cycle(start, np.asarray(b, dtype=np.float64).ravel()), dtype=np.float64)
+
+
 def _level_masses(ml, mass: np.ndarray) -> list[np.ndarray]:
     """Lumped mass of every level: the Galerkin mass P^T M P lumped so that it keeps the coarse
     constant (the aggregation candidate B) exact: m_coarse * B_coarse = P^T (m * B)."""
@@ -227,26 +302,21 @@ def _fiedler_amg(L: sp.csr_matrix, mass: np.ndarray | None, tol: float, maxiter:
     """Cascade up the AMG hierarchy: the coarsest level's Fiedler vector (dense), interpolated
     and refined by LOBPCG level by level (each preconditioned by the V-cycle below it), to the
     finest level where it is solved to ``tol``."""
-    from pyamg.multilevel import MultilevelSolver
-
     ml = _hierarchy(L)
     levels = ml.levels
     n = L.shape[0]
     masses = _level_masses(ml, np.ones(n) if mass is None else mass)
     if len(levels) == 1 or levels[-1].A.shape[0] < 3:  # no useful coarse level: random start
         X = np.random.default_rng(seed).standard_normal((n, 1))
-        X, lam, res, its = _lobpcg(L, mass, X, None, ml.aspreconditioner(), np.ones((n, 1)), tol, maxiter)
+        X, lam, res, its = _lobpcg(L, mass, X, None, _vcycle(ml, 0), np.ones((n, 1)), tol, maxiter)
         return X[:, 0], lam, res, its
     x, lam = _fiedler_dense(levels[-1].A.tocsr(), masses[-1])
     X = x[:, None]
     for k in range(len(levels) - 2, -1, -1):
         B = mass if k == 0 else masses[k]
         X = _smooth(levels[k].A, B, levels[k].P @ X, lam)
-        if k == 0:
-            M, level_tol, level_iter = ml.aspreconditioner(), tol, maxiter
-        else:
-            M = MultilevelSolver(levels[k:], coarse_solver="pinv").aspreconditioner()
-            level_tol, level_iter = max(tol, CASCADE_TOL), CASCADE_ITER
+        level_tol, level_iter = (tol, maxiter) if k == 0 else (max(tol, CASCADE_TOL), CASCADE_ITER)
+        M = _vcycle(ml, k)
         X, lam, res, its = _lobpcg(levels[k].A, B, X, lam, M, levels[k].B, level_tol, level_iter)
     return X[:, 0], lam, res, its
 
@@ -286,9 +356,15 @@ def fiedler(vertices: np.ndarray, faces: np.ndarray, *, kind: str = "graph", tol
         raise ParameterError(f"tol must be in (0, 1), got {tol!r}")
     if maxiter < 1:
         raise ParameterError(f"maxiter must be >= 1, got {maxiter!r}")
-    n = len(vertices)
-    if n == 0:
+    if len(vertices) == 0:
         raise ParameterError("the mesh has no vertices")
+    with _reuse_freed_memory():
+        return _fiedler_mesh(vertices, faces, kind, tol, maxiter, seed)
+
+
+def _fiedler_mesh(vertices: np.ndarray, faces: np.ndarray, kind: str, tol: float, maxiter: int,
+                  seed: int) -> FiedlerResult:
+    n = len(vertices)
     L = mesh_laplacian(vertices, faces, kind)
     mass = None
     if kind == "cotan":
@@ -304,13 +380,16 @@ def fiedler(vertices: np.ndarray, faces: np.ndarray, *, kind: str = "graph", tol
     np.minimum.at(first, comp, np.arange(n))
     rank = np.empty(n_comp, dtype=np.int64)
     rank[np.lexsort((first, -sizes))] = np.arange(n_comp)
+    by_comp = np.argsort(comp, kind="stable")  # vertex indices grouped by component, ascending
+    starts = np.concatenate([[0], np.cumsum(sizes)])
     values = np.empty(n)
     out = (np.nan, np.nan, 0)
     for c in np.argsort(rank):
-        idx = np.flatnonzero(comp == c)
+        idx = by_comp[starts[c]:starts[c + 1]]
         sub = L[idx][:, idx].tocsr()
-        x, lam, res, its = _fiedler_component(sub, None if mass is None else mass[idx], tol, maxiter, seed)
-        x = _normalise(x, None if mass is None else mass[idx])
+        sub_mass = None if mass is None else mass[idx]
+        x, lam, res, its = _fiedler_component(sub, sub_mass, tol, maxiter, seed)
+        x = _normalise(x, sub_mass)
         span = x.max() - x.min()
         values[idx] = rank[c] + (0.5 * (x - x.min()) / span if span > 0 else 0.0)
         if rank[c] == 0:

@@ -561,7 +561,8 @@ def pack(parts: Sequence, volume: Sequence[float] = HP5200, spacing: float = 3.0
             a, b, c = extents
             raise ParameterError(
                 f"part {i} ({label[i]}) does not fit the build volume {x:g} x {y:g} x {z:g} mm in any of "
-                f"the {6 * len(packer.angles)} orientations tried: laid flat it measures {a:.1f} x {b:.1f} x {c:.1f} mm; "
+                f"the {6 * len(packer.angles)} orientations tried: laid flat it measures "
+                f"{a:.1f} x {b:.1f} x {c:.1f} mm; "
                 "cut it into smaller parts or use a larger build volume")
         items.append(part)
 

@@ -11,7 +11,7 @@ import numpy as np
 from .atomic import write_text
 from .colors import cell_colors
 from .decompose import Decomposition
-from .stl import write_stl
+from .export import write_stl
 
 SKELETON_COLOR = (190, 190, 196)
 

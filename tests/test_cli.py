@@ -398,9 +398,9 @@ def test_demo_writes_its_outputs(tmp_path):
     cell = read_ply(ply)["vertex"]["cell"]
     assert len(cell) == summary["vertices"]
     assert len(np.unique(cell)) == 12
-    parts = json.loads((out / "parts" / "report.json").read_text())
-    assert len(list((out / "parts" / "shells").glob("shell_*.stl"))) == 12
-    assert all(p["watertight"] for p in parts["parts"]) and str(out / "parts" / "skeleton.stl") in stdout
+    parts = json.loads((out / "decomposition" / "report.json").read_text())
+    assert len(list((out / "decomposition" / "shells").glob("shell_*.stl"))) == 12
+    assert all(p["watertight"] for p in parts["parts"]) and str(out / "decomposition" / "skeleton.stl") in stdout
     with Image.open(png) as im:
         assert im.format == "PNG"
 

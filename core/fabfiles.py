@@ -1,0 +1,135 @@
+"""A fabrication on disk: DIR/parts/*.stl, DIR/builds/build_K.3mf, DIR/parts.csv, DIR/parts.json,
+DIR/assembly.md, DIR/cuts.json, DIR/report.json and previews. Every file is written atomically."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+from pathlib import Path
+
+import numpy as np
+
+from .atomic import write_text
+from .cuts import write_cuts
+from .export import write_build_3mf, write_stl
+from .fabricate import Fabrication
+from .labels import bin_of
+
+KIND_COLORS = {"shell": (90, 150, 210), "junction": (190, 190, 196)}
+
+
+def part_rows(fab: Fabrication) -> list[dict]:
+    """One row per part: name, label, kind, volume (mm^3), bounding box size (mm), neighbours,
+    bin (shells by number; a junction goes in the bin of its largest shell), build."""
+    rows = []
+    for i, (part, label, kind) in enumerate(zip(fab.parts, fab.labels, fab.kinds)):
+        size = np.ptp(part.vertices, axis=0)
+        top = max(int(x) for x in label.rstrip("abcdefghijklmnopqrstuvwxyz").split("-"))
+        rows.append({"name": part.name, "label": label, "kind": kind, "cell": part.cell,
+                     "volume_mm3": round(float(part.volume), 3), "bbox_mm": [round(float(s), 2) for s in size],
+                     "neighbours": fab.neighbours[i], "bin": bin_of(top), "build": int(fab.packing.build_of[i]) + 1,
+                     "file": f"parts/{part.name}.stl"})
+    return rows
+
+
+def assembly_order(fab: Fabrication) -> list[str]:
+    """Labels in assembly order: shells by number, each followed by the junctions whose largest
+    neighbouring shell it is (so a junction comes once all its shells are in)."""
+    rows = part_rows(fab)
+    shells = sorted((r for r in rows if r["kind"] == "shell"), key=lambda r: int(r["label"]))
+    junctions = [r for r in rows if r["kind"] == "junction"]
+    order = []
+    for s in shells:
+        order.append(s["label"])
+        n = int(s["label"])
+        for j in junctions:
+            if max(int(x) for x in j["label"].rstrip("abcdefghijklmnopqrstuvwxyz").split("-")) == n:
+                order.append(j["label"])
+    return order
+
+
+def write_fabrication(fab: Fabrication, folder: str | Path, png: bool = True) -> dict:
+    """Write everything (see the module docstring); returns the report (also in report.json)."""
+    out = Path(folder)
+    for part in fab.parts:
+        write_stl(out / "parts" / f"{part.name}.stl", part.vertices, part.faces, part.name)
+    builds = []
+    for k, build in enumerate(fab.packing.builds):
+        path = write_build_3mf(out / "builds" / f"build_{k + 1}.3mf", fab.parts, fab.packing, k,
+                               names=[p.name for p in fab.parts])
+        builds.append({"file": str(path), "parts": len(build.placements), "density": round(build.density, 4),
+                       "packed_density": round(build.packed_density, 4), "height_mm": round(build.height, 2)})
+    rows = part_rows(fab)
+    write_text(out / "parts.json", json.dumps(rows, indent=1))
+    buf = io.StringIO()
+    writer = csv.writer(buf)
+    writer.writerow(["label", "kind", "volume_mm3", "bbox_x_mm", "bbox_y_mm", "bbox_z_mm", "neighbours", "bin", "build", "file"])
+    for r in rows:
+        writer.writerow([r["label"], r["kind"], r["volume_mm3"], *r["bbox_mm"], " ".join(r["neighbours"]), r["bin"],
+                         r["build"], r["file"]])
+    write_text(out / "parts.csv", buf.getvalue())
+    write_text(out / "assembly.md", _assembly_text(fab, rows))
+    write_cuts(out / "cuts.json", [c.plane for c in fab.cuts])
+    report = {
+        "parameters": {"build_volume": list(fab.params.build_volume), "cuts": fab.params.cuts,
+                       "connector": fab.params.connector, "spacing": fab.params.spacing, "labels": fab.params.labels},
+        "parts": len(fab.parts), "shells": fab.kinds.count("shell"), "junctions": fab.kinds.count("junction"),
+        "cuts": [{"cells": list(c.plane.cells), "enabled": c.plane.enabled, "origin": list(c.plane.origin),
+                  "parts": list(c.parts) if c.parts else None, "connector": c.connector} for c in fab.cuts],
+        "connectors_joined": sum(1 for c in fab.cuts if c.connector == "joined"),
+        "label_notes": fab.label_notes,
+        "assembly_wavefront": fab.order_comparison,
+        "builds": builds,
+        "timings_s": fab.timings,
+        "decomposition": {k: v for k, v in fab.decomposition.report().items() if k != "parts"},
+    }
+    if png:
+        report["previews"] = [str(p) for p in _previews(fab, out)]
+    write_text(out / "report.json", json.dumps(report, indent=1, default=float))
+    return report
+
+
+def _assembly_text(fab: Fabrication, rows: list[dict]) -> str:
+    by_label = {r["label"]: r for r in rows}
+    lines = ["# Assembly", "", "Parts in assembly order: each shell by its number, then the junctions that it",
+             "completes. Numbers are debossed on the inner surfaces (see report.json for parts without).", "",
+             "| step | part | kind | bin | build | neighbours |", "|---|---|---|---|---|---|"]
+    for k, label in enumerate(assembly_order(fab), 1):
+        r = by_label[label]
+        lines.append(f"| {k} | {label} | {r['kind']} | {r['bin']} | {r['build']} | {' '.join(r['neighbours'])} |")
+    bins: dict[str, list[str]] = {}
+    for r in rows:
+        bins.setdefault(r["bin"], []).append(r["label"])
+    lines += ["", "## Bins", ""]
+    for b in sorted(bins, key=lambda s: int(s.split("-")[0])):
+        lines.append(f"- {b}: {', '.join(bins[b])}")
+    return "\n".join(lines) + "\n"
+
+
+def _previews(fab: Fabrication, out: Path) -> list[Path]:
+    """parts.png (the assembled parts, shells blue, junctions grey) and one picture per build."""
+    from .packing import apply_transform
+    from .render import render_views
+
+    paths = []
+    verts, faces, colors, offset = [], [], [], 0
+    for part, kind in zip(fab.parts, fab.kinds):
+        verts.append(part.vertices)
+        faces.append(part.faces + offset)
+        offset += len(part.vertices)
+        colors.append(np.tile(np.asarray(KIND_COLORS[kind], dtype=np.float64), (len(part.faces), 1)))
+    paths.append(render_views(np.concatenate(verts), np.concatenate(faces), None, out / "parts.png",
+                              title=f"{len(fab.parts)} parts", face_colors=np.concatenate(colors)))
+    for k, build in enumerate(fab.packing.builds):
+        verts, faces, colors, offset = [], [], [], 0
+        for index, transform in build.placements:
+            part = fab.parts[index]
+            verts.append(apply_transform(part.vertices, transform))
+            faces.append(part.faces + offset)
+            offset += len(part.vertices)
+            colors.append(np.tile(np.asarray(KIND_COLORS[fab.kinds[index]], dtype=np.float64), (len(part.faces), 1)))
+        paths.append(render_views(np.concatenate(verts), np.concatenate(faces), None, out / f"build_{k + 1}.png",
+                                  views=("iso", "top"), title=f"build {k + 1}: {len(build.placements)} parts, "
+                                  f"density {100 * build.density:.1f}%", face_colors=np.concatenate(colors)))
+    return paths

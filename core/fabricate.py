@@ -1,0 +1,383 @@
+"""Fabrication: a decomposition becomes numbered parts that fit the printer (SPEC sections 5-7).
+
+Stages: cut planes across the skeleton's arms (``core.cuts``), the skeleton split into parts,
+connectors joined across every cut (``core.connectors``), spectral labels (``core.labels``)
+debossed on the inner surfaces (``core.emboss``), and the parts packed into build volumes
+(``core.packing``). Every stage that cannot do its job for a part says so in the report.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field, replace
+from typing import Callable
+
+import numpy as np
+
+from .cuts import (CUT_GAP, CutPlane, apply_cuts_file, choose_cuts, cut_planes, read_cuts, skeleton_arms,
+                   split_skeleton)
+from .decompose import Decomposition
+from .errors import ParameterError, TesseraError
+from .parts import Part
+
+Progress = Callable[[float, str], None]
+HP5200 = (380.0, 284.0, 380.0)
+LABEL_DEPTH = 0.3  # mm: MJF relief 0.3-0.4 mm; 0.3 leaves 0.7 mm of a 1 mm shell
+
+
+@dataclass(frozen=True)
+class FabricateParams:
+    """build_volume : x, y, z mm (default HP 5200); cuts : 'all', 'fit' or a cuts file path;
+    connector : 'bolt:M3', 'snap', 'pin', 'none' (see core.connectors); spacing : mm between packed
+    parts; labels : deboss numbers on the inner surfaces; label_height : mm (>= 3)."""
+
+    build_volume: tuple[float, float, float] = HP5200
+    cuts: str = "all"
+    connector: str = "bolt:M3"
+    spacing: float = 3.0
+    labels: bool = True
+    label_height: float = 4.0
+
+    def __post_init__(self) -> None:
+        vol = tuple(float(v) for v in self.build_volume)
+        if len(vol) != 3 or not all(np.isfinite(v) and v > 0 for v in vol):
+            raise ParameterError(f"--build-volume must be three sizes > 0 mm, got {self.build_volume}")
+        object.__setattr__(self, "build_volume", vol)
+        if not (np.isfinite(self.spacing) and self.spacing >= 0):
+            raise ParameterError(f"--spacing must be >= 0 mm, got {self.spacing}")
+        if not self.label_height >= 3:
+            raise ParameterError(f"label height must be >= 3 mm (MJF text), got {self.label_height}")
+        from .connectors import parse_connector
+
+        parse_connector(self.connector)
+
+
+@dataclass
+class CutRecord:
+    """What became of one cut: its plane, the two parts it separates (names), the connector's
+    outcome ('joined', or why not)."""
+
+    plane: CutPlane
+    parts: tuple[str, str] | None = None
+    connector: str = ""
+
+
+@dataclass
+class Fabrication:
+    """Numbered parts and their builds. parts : every part (shells and skeleton pieces) with its
+    label; kinds: 'shell' or 'junction'; neighbours : labels of the parts each touches."""
+
+    decomposition: Decomposition
+    params: FabricateParams
+    parts: list[Part]
+    labels: list[str]
+    kinds: list[str]
+    neighbours: list[list[str]]
+    cuts: list[CutRecord]
+    packing: object
+    label_notes: dict[str, str]
+    order_comparison: dict
+    timings: dict[str, float] = field(default_factory=dict)
+
+
+def fabricate(dec: Decomposition, params: FabricateParams | None = None,
+              progress: Progress | None = None) -> Fabrication:
+    """Cut, connect, label and pack a decomposition; see the module docstring."""
+    params = params or FabricateParams()
+    say = progress or (lambda fraction, message: None)
+    timings: dict[str, float] = {}
+    clock = time.perf_counter()
+
+    def lap(stage: str) -> None:
+        nonlocal clock
+        now = time.perf_counter()
+        timings[stage] = now - clock
+        clock = now
+
+    tess, dp = dec.tessellation, dec.params
+    say(0.02, "placing and cutting the cut planes")
+    arms, junction_points = skeleton_arms(tess)
+    half_width = float(dec.retraction.width.max()) / 2 + dp.reach + 2.0
+    planes = cut_planes(tess, arms, reach=half_width)
+    cuttable = np.array([arm.length >= 2 * half_width for arm in arms], dtype=bool)
+    if params.cuts not in ("all", "fit"):
+        planes = apply_cuts_file(tess, arms, planes, read_cuts(params.cuts))
+    base = list(planes)
+    failed = np.zeros(len(arms), dtype=bool)
+    for _ in range(3):  # a cut that fails to separate its arm is left out and others are chosen
+        if params.cuts in ("all", "fit"):
+            chosen = choose_cuts(arms, len(junction_points), params.cuts, np.asarray(params.build_volume),
+                                 cuttable & ~failed, margin=2 * half_width + 2 * dp.depth)
+            planes = [replace(p, enabled=bool(c)) for p, c in zip(base, chosen)]
+        enabled = [replace(p, enabled=bool(p.enabled and ok)) for p, ok in zip(planes, cuttable)]
+        pieces = split_skeleton(dec.skeleton, enabled, half_width, dp.depth)
+        mans = [_manifold(q) for q in pieces]
+        sides = [_sides(mans, p, dp) if p.enabled else None for p in enabled]
+        newly = np.array([p.enabled and (s is None or s[0] < 0 or s[0] == s[1]) for p, s in zip(enabled, sides)])
+        if params.cuts != "fit" or not (newly & ~failed).any():
+            break
+        failed |= newly
+    records = []
+    for p, arm, ok, side in zip(enabled, arms, cuttable, sides):
+        rec = CutRecord(p)
+        if not ok:
+            rec.connector = (f"not cut: the arm is {arm.length:.1f} mm long, shorter than the {2 * half_width:.1f} mm "
+                             "a cut and its connectors need")
+        elif not p.enabled:
+            rec.connector = "not cut: " + ("switched off in the cuts file" if params.cuts not in ("all", "fit")
+                                           else "not needed to fit the build volume")
+        elif side is None or side[0] < 0 or side[1] < 0 or side[0] == side[1]:
+            rec.connector = "the cut did not separate two parts here (the arm is too wide or too curved)"
+        else:
+            rec.parts = side
+        records.append(rec)
+    lap("cuts")
+    say(0.3, "joining connectors")
+    pieces = _join_connectors(pieces, records, params, dp)
+    lap("connectors")
+    say(0.5, "numbering the parts")
+    numbers, comparison = _shell_numbers(tess)
+    shells = list(dec.shells)
+    piece_cells = [_cells_touched(tess, p) for p in pieces]
+    labels = [f"{numbers[s.cell]}" for s in shells] + [_junction_label(c, numbers) for c in piece_cells]
+    labels = _unique(labels)
+    parts = shells + pieces
+    kinds = ["shell"] * len(shells) + ["junction"] * len(pieces)
+    names = [f"{k}_{lab}" for k, lab in zip(kinds, labels)]
+    parts = [replace(p, name=n) for p, n in zip(parts, names)]
+    for rec in records:
+        if rec.parts:
+            rec.parts = tuple(names[len(shells) + i] for i in rec.parts)
+    neighbours = _neighbours(parts, [{s.cell} for s in shells] + piece_cells, labels)
+    lap("labels")
+    notes: dict[str, str] = {}
+    if params.labels:
+        say(0.6, "debossing the numbers")
+        parts = _deboss_labels(parts, labels, kinds, dec, params, notes)
+    lap("emboss")
+    say(0.7, "packing the builds")
+    from .packing import pack
+
+    packing = pack(parts, params.build_volume, params.spacing, names=labels)
+    lap("packing")
+    say(1.0, "done")
+    return Fabrication(dec, params, parts, labels, kinds, neighbours, records, packing, notes, comparison, timings)
+
+
+def _manifold(part: Part):
+    import manifold3d as m3d
+
+    return m3d.Manifold(m3d.Mesh(vert_properties=np.asarray(part.vertices, dtype=np.float32),
+                                 tri_verts=np.asarray(part.faces, dtype=np.uint32)))
+
+
+def _containing(pieces: list, point: np.ndarray) -> int:
+    """Index of the piece (Manifold) containing ``point`` (mm), or -1."""
+    import manifold3d as m3d
+
+    probe = m3d.Manifold.cube([0.05, 0.05, 0.05], center=True).translate(list(map(float, point)))
+    for i, m in enumerate(pieces):
+        if (m ^ probe).volume() > 1e-6:
+            return i
+    return -1
+
+
+def _sides(mans: list, plane: CutPlane, dp) -> tuple[int, int]:
+    """The pieces on either side of a cut (indices, -1 where none): probed half a shell deep,
+    just off the cut's slab."""
+    frame = plane.frame()
+    n, up = frame[:3, 2], frame[:3, 1]
+    probe = np.asarray(plane.origin) - (dp.shell / 2) * up
+    return (_containing(mans, probe - (CUT_GAP + 0.4) * n), _containing(mans, probe + (CUT_GAP + 0.4) * n))
+
+
+def _join_connectors(pieces: list[Part], records: list[CutRecord], params: FabricateParams, dp) -> list[Part]:
+    """Find each enabled cut's two parts and join the connector to both (in place of the parts)."""
+    from .connectors import build_connector, check_connector, cut_frame, fits_on_face, join_side, parse_connector, place
+
+    spec = parse_connector(params.connector)
+    mans = [_manifold(p) for p in pieces]
+    verts = [p.vertices for p in pieces]
+    faces = [p.faces for p in pieces]
+    placed_on: dict[int, list] = {}
+    for rec in records:
+        p = rec.plane
+        if not rec.parts:
+            continue
+        frame = p.frame()
+        n, up = frame[:3, 2], frame[:3, 1]
+        ia, ib = rec.parts
+        if spec.kind == "none":
+            rec.connector = "none requested"
+            continue
+        face = _face_polygon(mans[ia], frame)
+        if face is None:
+            rec.connector = "no cut face found"
+            continue
+        bottom = _inner_edge(face, spec)  # the connector sits on the face's inner edge
+        ok, why = fits_on_face(face - np.array([0.0, bottom]), spec)
+        if not ok:
+            rec.connector = f"not joined: {why}"
+            continue
+        origin = np.asarray(p.origin) + bottom * up
+        geometry = place(build_connector(spec), cut_frame(origin, n, up))
+        check = check_connector(geometry, others=placed_on.get(ia, []) + placed_on.get(ib, []))
+        if not check.ok:
+            rec.connector = "not joined: " + "; ".join(check.problems)
+            continue
+        try:
+            va, fa = join_side(verts[ia], faces[ia], geometry, "a")
+            vb, fb = join_side(verts[ib], faces[ib], geometry, "b")
+        except TesseraError as exc:
+            rec.connector = f"not joined: {exc}"
+            continue
+        verts[ia], faces[ia], verts[ib], faces[ib] = va, fa, vb, fb
+        placed_on.setdefault(ia, []).append(geometry)
+        placed_on.setdefault(ib, []).append(geometry)
+        rec.connector = "joined"
+    out = []
+    for i, part in enumerate(pieces):
+        from .solids import check_solid
+
+        check = check_solid(verts[i], faces[i])
+        out.append(replace(part, vertices=verts[i], faces=faces[i], volume=check.volume))
+    return out
+
+
+def _inner_edge(face: np.ndarray, spec) -> float:
+    """Height (frame y, mm) of the cut face's inner edge under the connector: the highest point of
+    the face's bottom within the connector's width, so that the edge's bends stay below it."""
+    from .connectors import connector_dimensions
+
+    x0, x1, _, _ = connector_dimensions(spec)["needs"]
+    ymin = float(face[:, 1].min())
+    under = face[(face[:, 0] >= x0 - 0.5) & (face[:, 0] <= x1 + 0.5) & (face[:, 1] < ymin + 0.8)]
+    return float(under[:, 1].max()) + 1e-3 if len(under) else ymin
+
+
+def _face_polygon(piece, frame: np.ndarray) -> np.ndarray | None:
+    """The cut face of ``piece`` (a Manifold) on the plane of ``frame``, in frame (x, y) mm: the
+    polygon of the cross-section just inside the piece, nearest the frame's origin."""
+    inverse = np.linalg.inv(frame)
+    local = piece.transform(inverse[:3, :4])
+    section = local.slice(-(CUT_GAP / 2 + 0.05))
+    polys = [np.asarray(p) for p in section.to_polygons()]
+    if not polys:
+        polys = [np.asarray(p) for p in local.slice(CUT_GAP / 2 + 0.05).to_polygons()]
+    if not polys:
+        return None
+    return min(polys, key=lambda q: float(np.linalg.norm(q.mean(axis=0))))
+
+
+def _shell_numbers(tess) -> tuple[np.ndarray, dict]:
+    """Shell number (1..c) of each cell in the Fiedler order of the input mesh, and the assembly
+    wavefront of that order against a random order and reverse Cuthill-McKee."""
+    from .labels import compare_orders, fiedler_vector, seed_values, shell_numbers
+
+    from scipy.spatial import cKDTree
+
+    ctx = tess.context
+    values = fiedler_vector(ctx.input_vertices, ctx.input_faces)
+    seeds = np.asarray(tess.seeds)
+    off = seeds >= ctx.n_input  # a seed on a refinement vertex takes its nearest input vertex's value
+    if off.any():
+        seeds = seeds.copy()
+        seeds[off] = cKDTree(ctx.input_vertices).query(ctx.vertices[seeds[off]])[1]
+    numbers = shell_numbers(values, seeds)
+    cmp = compare_orders(np.asarray(tess.adjacency), seed_values(values, seeds))
+    return numbers, cmp.to_dict() if hasattr(cmp, "to_dict") else dict(vars(cmp))
+
+
+def _cells_touched(tess, piece: Part) -> set[int]:
+    """The cells whose borders a skeleton piece carries: the labels found under its top surface."""
+    from scipy.spatial import cKDTree
+
+    ctx = tess.context
+    tree = cKDTree(ctx.vertices)
+    _, idx = tree.query(piece.vertices)
+    cells, counts = np.unique(tess.labels[idx], return_counts=True)
+    return {int(c) for c, k in zip(cells, counts) if k >= 0.05 * len(piece.vertices)}
+
+
+def _junction_label(cells: set[int], numbers: np.ndarray) -> str:
+    from .labels import junction_label
+
+    return junction_label(sorted(int(numbers[c]) for c in cells))
+
+
+def _unique(labels: list[str]) -> list[str]:
+    """Labels made unique by a letter suffix where two parts share the same cells (12-13a, 12-13b)."""
+    seen: dict[str, int] = {}
+    for lab in labels:
+        seen[lab] = seen.get(lab, 0) + 1
+    count: dict[str, int] = {}
+    out = []
+    for lab in labels:
+        if seen[lab] == 1:
+            out.append(lab)
+            continue
+        k = count.get(lab, 0)
+        count[lab] = k + 1
+        out.append(f"{lab}{chr(ord('a') + k)}")
+    return out
+
+
+def _neighbours(parts: list[Part], cells: list[set[int]], labels: list[str]) -> list[list[str]]:
+    """For each part, the labels of the parts it borders: a shell borders the skeleton pieces that
+    carry its cell's border; a piece borders its shells and the pieces sharing two of its cells."""
+    out = []
+    for i, ci in enumerate(cells):
+        near = []
+        for j, cj in enumerate(cells):
+            if i == j:
+                continue
+            shared = len(ci & cj)
+            if (len(ci) == 1 or len(cj) == 1) and shared:
+                near.append(labels[j])
+            elif len(ci) > 1 and len(cj) > 1 and shared >= 2:
+                near.append(labels[j])
+        out.append(sorted(near))
+    return out
+
+
+def _deboss_labels(parts: list[Part], labels: list[str], kinds: list[str], dec: Decomposition,
+                   params: FabricateParams, notes: dict[str, str]) -> list[Part]:
+    """Deboss each part's label on its inner surface, at the inner point nearest its centre."""
+    from .emboss import deboss, fit_text_height
+    from .solids import check_solid, vertex_normals
+
+    out = []
+    for part, label, kind in zip(parts, labels, kinds):
+        v, f = part.vertices, part.faces
+        normals = vertex_normals(v, f)
+        centre = v.mean(axis=0)
+        outward = centre - dec.layout.vertices.mean(axis=0)
+        outward /= max(np.linalg.norm(outward), 1e-9)
+        inner = np.flatnonzero(normals @ outward < -0.7)
+        if len(inner) == 0:
+            notes[label] = "no inner face to carry the label"
+            out.append(part)
+            continue
+        k = inner[np.argmin(np.linalg.norm(v[inner] - centre, axis=1))]
+        normal = normals[k]
+        up = np.cross(normal, [0.0, 0.0, 1.0])
+        if np.linalg.norm(up) < 1e-6:
+            up = np.cross(normal, [1.0, 0.0, 0.0])
+        up /= np.linalg.norm(up)
+        extent = np.ptp(v, axis=0).max()
+        result, why = None, ""
+        for height in (params.label_height, 3.0):
+            try:
+                height = fit_text_height(label, extent * 0.5, extent * 0.3, max_height=height)
+                nv, nf = deboss(v, f, label, v[k], normal, up, height=height, depth=LABEL_DEPTH)
+                check = check_solid(nv, nf)
+                if not check.ok:
+                    raise TesseraError(f"the debossed part is not a closed solid ({check.status})")
+                result = replace(part, vertices=nv, faces=nf, volume=check.volume)
+                break
+            except TesseraError as exc:
+                why = str(exc)
+        if result is None:
+            notes[label] = f"label not debossed: {why}"
+        out.append(result or part)
+    return out

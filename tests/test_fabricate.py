@@ -1,0 +1,145 @@
+"""Fabrication: numbered closed parts, connectors at every cut or a reason, spectral labels, packed
+builds without overlaps; the CLI's files; bad parameters refused before work."""
+
+import csv
+import json
+
+import numpy as np
+import pytest
+import trimesh
+
+from conftest import backend
+from test_cli import run_cli
+
+m3d = pytest.importorskip("manifold3d", reason="fabrication needs manifold3d (pip install manifold3d)")
+pytest.importorskip("pyamg", reason="spectral labels need pyamg (pip install pyamg)")
+pytest.importorskip("cadquery", reason="connectors are built with cadquery (pip install cadquery)")
+
+from core.cuts import read_cuts  # noqa: E402
+from core.decompose import decompose  # noqa: E402
+from core.errors import ParameterError  # noqa: E402
+from core.fabricate import FabricateParams, fabricate  # noqa: E402
+from core.models import default_model  # noqa: E402
+from core.packing import check_packing  # noqa: E402
+from core.solids import check_solid  # noqa: E402
+from core.tessellation import MeshContext, TessellationOptions, tessellate  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def dec():
+    v, f = default_model()
+    tess = tessellate(MeshContext(v, f), TessellationOptions(cells=16, placement="voxel"), backend=backend("numpy"))
+    return decompose(tess, None, backend("numpy"))
+
+
+@pytest.fixture(scope="module")
+def fab(dec):
+    return fabricate(dec, FabricateParams(build_volume=(200.0, 200.0, 120.0), connector="bolt:M3", spacing=3.0))
+
+
+def test_every_part_is_a_closed_solid(fab):
+    assert len(fab.parts) > len(fab.decomposition.shells)
+    for p in fab.parts:
+        check = check_solid(p.vertices, p.faces)
+        assert check.ok and check.volume > 0, p.name
+
+
+def test_every_cut_has_its_connector_or_a_reason(fab):
+    enabled = [c for c in fab.cuts if c.plane.enabled]
+    assert enabled
+    assert all(c.connector for c in fab.cuts)
+    joined = [c for c in enabled if c.connector == "joined"]
+    assert joined, [c.connector for c in enabled][:5]
+    for c in joined:
+        assert c.parts and c.parts[0] != c.parts[1]
+
+
+def test_labels_are_unique_and_neighbours_match(fab):
+    assert len(set(fab.labels)) == len(fab.labels)
+    shells = [lab for lab, k in zip(fab.labels, fab.kinds) if k == "shell"]
+    assert sorted(int(s) for s in shells) == list(range(1, len(shells) + 1))
+    index = {lab: i for i, lab in enumerate(fab.labels)}
+    for i, near in enumerate(fab.neighbours):
+        for lab in near:
+            assert fab.labels[i] in fab.neighbours[index[lab]], (fab.labels[i], lab)
+    for lab, kind in zip(fab.labels, fab.kinds):
+        if kind == "junction":
+            numbers = [int(x) for x in lab.rstrip("abcdefghijklmnopqrstuvwxyz").split("-")]
+            assert numbers == sorted(numbers) and len(numbers) >= 2
+
+
+def test_spectral_order_beats_a_random_one(fab):
+    w = fab.order_comparison
+    assert w["spectral"] < w["random"], w
+
+
+def test_builds_hold_every_part_without_overlaps(fab):
+    check = check_packing(fab.parts, fab.packing, 3.0)
+    assert check.ok, check
+    assert check.min_gap >= 3.0 - 0.01 and check.max_overlap < 1e-3
+    assert sorted(i for b in fab.packing.builds for i, _ in b.placements) == list(range(len(fab.parts)))
+
+
+def test_fit_cuts_make_parts_that_fit_a_small_printer(dec):
+    small = (90.0, 90.0, 90.0)
+    fab = fabricate(dec, FabricateParams(build_volume=small, cuts="fit", connector="none", labels=False))
+    assert sum(c.plane.enabled for c in fab.cuts) < len(fab.cuts), "fit cuts fewer arms than all"
+    check = check_packing(fab.parts, fab.packing, 3.0)
+    assert check.ok and check.max_outside <= 1e-3, check
+    every = fabricate(dec, FabricateParams(build_volume=small, cuts="all", connector="none", labels=False))
+    assert len(fab.parts) < len(every.parts)
+
+
+def test_bad_parameters_are_refused():
+    for bad in ({"build_volume": (0, 10, 10)}, {"spacing": -1}, {"connector": "glue"}, {"connector": "bolt:M7"},
+                {"label_height": 1.0}):
+        with pytest.raises(ParameterError):
+            FabricateParams(**bad)
+
+
+@pytest.fixture(scope="module")
+def cli_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("fabricate")
+    code, stdout, stderr = run_cli(["-q", "fabricate", "default", "--cells", "12", "--placement", "voxel",
+                                    "--backend", "numpy", "--build-volume", "200", "200", "150",
+                                    "--connector", "pin", "-o", str(out), "--json"])
+    assert code == 0, stderr
+    return out, json.loads(stdout)
+
+
+def test_cli_writes_parts_builds_lists_and_assembly(cli_run):
+    out, report = cli_run
+    rows = list(csv.DictReader((out / "parts.csv").open()))
+    assert len(rows) == report["parts"] == len(list((out / "parts").glob("*.stl")))
+    for r in rows:
+        mesh = trimesh.load(out / r["file"], force="mesh")
+        assert mesh.is_watertight, r["label"]
+    scene = trimesh.load(out / "builds" / "build_1.3mf")
+    assert len(scene.geometry) == report["builds"][0]["parts"]
+    assembly = (out / "assembly.md").read_text()
+    for r in rows:
+        assert f"| {r['label']} |" in assembly
+    assert json.loads((out / "report.json").read_text())["parts"] == report["parts"]
+
+
+def test_cli_reads_back_its_cuts_file_with_a_cut_switched_off(cli_run, tmp_path):
+    out, report = cli_run
+    data = json.loads((out / "cuts.json").read_text())
+    enabled = [c for c in data["cuts"] if c["enabled"]]
+    enabled[0]["enabled"] = False
+    cuts = tmp_path / "cuts.json"
+    cuts.write_text(json.dumps(data))
+    assert len(read_cuts(cuts)) == len(data["cuts"])
+    code, stdout, stderr = run_cli(["-q", "fabricate", "default", "--cells", "12", "--placement", "voxel",
+                                    "--backend", "numpy", "--build-volume", "200", "200", "150", "--connector", "none",
+                                    "--no-labels", "--cuts", str(cuts), "-o", str(tmp_path / "again"), "--json"])
+    assert code == 0, stderr
+    again = json.loads(stdout)
+    assert sum(c["enabled"] for c in again["cuts"]) == sum(c["enabled"] for c in report["cuts"]) - 1
+
+
+def test_cli_refuses_bad_input_before_work(tmp_path):
+    for argv, word in ((["--connector", "glue"], "connector"), (["--build-volume", "0", "1", "1"], "build-volume"),
+                       (["--cuts", str(tmp_path / "missing.json")], "cuts")):
+        code, _, stderr = run_cli(["-q", "fabricate", "default", "--cells", "8", "-o", str(tmp_path / "x"), *argv])
+        assert code == 2 and word in stderr, stderr
