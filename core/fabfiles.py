@@ -13,7 +13,7 @@ import numpy as np
 from .atomic import write_text
 from .cuts import write_cuts
 from .export import write_build_3mf, write_stl
-from .fabricate import Fabrication
+from .fabricate import Fabrication, label_numbers
 from .labels import bin_of
 
 KIND_COLORS = {"shell": (90, 150, 210), "junction": (190, 190, 196)}
@@ -25,7 +25,7 @@ def part_rows(fab: Fabrication) -> list[dict]:
     rows = []
     for i, (part, label, kind) in enumerate(zip(fab.parts, fab.labels, fab.kinds)):
         size = np.ptp(part.vertices, axis=0)
-        top = max(int(x) for x in label.rstrip("abcdefghijklmnopqrstuvwxyz").split("-"))
+        top = max(label_numbers(label))
         rows.append({"name": part.name, "label": label, "kind": kind, "cell": part.cell,
                      "volume_mm3": round(float(part.volume), 3), "bbox_mm": [round(float(s), 2) for s in size],
                      "neighbours": fab.neighbours[i], "bin": bin_of(top), "build": int(fab.packing.build_of[i]) + 1,
@@ -44,7 +44,7 @@ def assembly_order(fab: Fabrication) -> list[str]:
         order.append(s["label"])
         n = int(s["label"])
         for j in junctions:
-            if max(int(x) for x in j["label"].rstrip("abcdefghijklmnopqrstuvwxyz").split("-")) == n:
+            if max(label_numbers(j["label"])) == n:
                 order.append(j["label"])
     return order
 

@@ -8,6 +8,7 @@ debossed on the inner surfaces (``core.emboss``), and the parts packed into buil
 
 from __future__ import annotations
 
+import re
 import time
 from dataclasses import dataclass, field, replace
 from typing import Callable
@@ -300,9 +301,17 @@ def _cells_touched(tess, piece: Part) -> set[int]:
 
 
 def _junction_label(cells: set[int], numbers: np.ndarray) -> str:
+    """'12-13-17' from the shell numbers of the cells a piece borders; a piece beside one shell
+    only (an island of skeleton inside a cell) is 'J12', so it never reads as a shell's number."""
     from .labels import junction_label
 
-    return junction_label(sorted(int(numbers[c]) for c in cells))
+    label = junction_label(sorted(int(numbers[c]) for c in cells)) if cells else "J0"
+    return label if "-" in label or label.startswith("J") else f"J{label}"
+
+
+def label_numbers(label: str) -> list[int]:
+    """The shell numbers in a label ('12-13-17b' -> [12, 13, 17], 'J12' -> [12], '7' -> [7])."""
+    return [int(x) for x in re.findall(r"\d+", label)]
 
 
 def _unique(labels: list[str]) -> list[str]:

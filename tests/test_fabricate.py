@@ -18,7 +18,7 @@ pytest.importorskip("cadquery", reason="connectors are built with cadquery (pip 
 from core.cuts import read_cuts  # noqa: E402
 from core.decompose import decompose  # noqa: E402
 from core.errors import ParameterError  # noqa: E402
-from core.fabricate import FabricateParams, fabricate  # noqa: E402
+from core.fabricate import FabricateParams, fabricate, label_numbers  # noqa: E402
 from core.models import default_model  # noqa: E402
 from core.packing import check_packing  # noqa: E402
 from core.solids import check_solid  # noqa: E402
@@ -64,8 +64,8 @@ def test_labels_are_unique_and_neighbours_match(fab):
             assert fab.labels[i] in fab.neighbours[index[lab]], (fab.labels[i], lab)
     for lab, kind in zip(fab.labels, fab.kinds):
         if kind == "junction":
-            numbers = [int(x) for x in lab.rstrip("abcdefghijklmnopqrstuvwxyz").split("-")]
-            assert numbers == sorted(numbers) and len(numbers) >= 2
+            numbers = label_numbers(lab)
+            assert numbers == sorted(numbers) and (len(numbers) >= 2 or lab.startswith("J"))
 
 
 def test_spectral_order_beats_a_random_one(fab):
