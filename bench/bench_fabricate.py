@@ -1,8 +1,8 @@
 """End-to-end fabrication benchmark: the Stanford bunny scaled to 300 mm, about 90 voxel cells,
-default decomposition, bolts M3, HP 5200 build volume, 3 mm spacing: seconds per stage and the
+default decomposition, snap connectors, HP 5200 build volume, 3 mm spacing: seconds per stage and the
 packing density. Goals: end-to-end <= 60 s on this CPU; density >= 30%.
 
-    python -m bench.bench_fabricate [--size 300] [--cells 90] [--connector bolt:M3] [--write]
+    python -m bench.bench_fabricate [--size 300] [--cells 90] [--connector snap] [--write]
 """
 
 from __future__ import annotations
@@ -29,7 +29,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--size", type=float, default=300.0)
     ap.add_argument("--cells", type=int, default=90)
-    ap.add_argument("--connector", default="bolt:M3")
+    ap.add_argument("--connector", default="snap")
     ap.add_argument("--backend", default="auto")
     ap.add_argument("--write", action="store_true", help=f"replace '{SECTION}' in BENCHMARKS.md")
     args = ap.parse_args(argv)

@@ -113,7 +113,7 @@ def _parser() -> argparse.ArgumentParser:
     fb.add_argument("--build-volume", type=float, nargs=3, default=[380.0, 284.0, 380.0], metavar=("X", "Y", "Z"),
                     help="printer build volume, mm (default HP 5200: 380 284 380)")
     fb.add_argument("--cuts", default="all", help="which arms to cut: all, fit, or a cuts.json file (default all)")
-    fb.add_argument("--connector", default="bolt:M3", help="bolt:M2..M5[:fit], snap, pin or none (default bolt:M3)")
+    fb.add_argument("--connector", default="snap", help="snap (default: printed PA12 snap-fit), bolt:M2..M5[:fit], pin or none")
     fb.add_argument("--spacing", type=float, default=3.0, help="gap between packed parts, mm (default 3)")
     fb.add_argument("--no-labels", action="store_true", help="do not deboss the numbers")
     fb.add_argument("-o", "--output", required=True, help="output folder")

@@ -29,12 +29,12 @@ LABEL_DEPTH = 0.3  # mm: MJF relief 0.3-0.4 mm; 0.3 leaves 0.7 mm of a 1 mm shel
 @dataclass(frozen=True)
 class FabricateParams:
     """build_volume : x, y, z mm (default HP 5200); cuts : 'all', 'fit' or a cuts file path;
-    connector : 'bolt:M3', 'snap', 'pin', 'none' (see core.connectors); spacing : mm between packed
+    connector : 'snap' (default: printed PA12 snap-fit), 'bolt:M3', 'pin', 'none' (core.connectors); spacing : mm between packed
     parts; labels : deboss numbers on the inner surfaces; label_height : mm (>= 3)."""
 
     build_volume: tuple[float, float, float] = HP5200
     cuts: str = "all"
-    connector: str = "bolt:M3"
+    connector: str = "snap"
     spacing: float = 3.0
     labels: bool = True
     label_height: float = 4.0

@@ -6,8 +6,9 @@ junction is labelled with the numbers of the shells beside it ("12-13-17"); part
 in tens ("11-20").
 
 The Fiedler vector is computed on the input mesh itself: LOBPCG (scipy) preconditioned by a
-V-cycle of a smoothed-aggregation algebraic multigrid hierarchy (pyamg) built from the Laplacian,
-the constant vector deflated, started from the Fiedler vector of the coarsest level.
+W-cycle of a smoothed-aggregation algebraic multigrid hierarchy (pyamg) built from the Laplacian,
+the constant vector deflated, started from the coarsest level's Fiedler vector refined level by
+level on the way up.
 
 Wavefront (SPEC): for a matrix whose rows are taken in a given order, the columns *active* at
 row i are those with a nonzero both at or before row i and after it; the row wavefront is the
@@ -36,13 +37,15 @@ DENSE_LIMIT = 500
 DEFAULT_TOL = 1e-1
 #: Relative residual and iterations on the coarser levels of the cascade.
 CASCADE_TOL, CASCADE_ITER = 1e-1, 20
-#: AMG V-cycle smoothers (pre, post): two forward, then two backward Gauss-Seidel sweeps (a
-#: symmetric cycle, as LOBPCG needs; two sweeps save more iterations than they cost).
+#: AMG smoothers (pre, post): two forward, then two backward Gauss-Seidel sweeps (a symmetric
+#: cycle, as LOBPCG needs; two sweeps save more iterations than they cost).
 SMOOTHERS = (("gauss_seidel", {"sweep": "forward", "iterations": 2}),
              ("gauss_seidel", {"sweep": "backward", "iterations": 2}))
 #: lobpcg's absolute tolerance is tol * SAFETY * (eigenvalue estimate from the coarser level,
 #: which overestimates the fine one by some 20%): stopping late is cheaper than restarting.
 SAFETY = 0.6
+#: Cycles on each coarse problem: 2 is a W-cycle, 1 a V-cycle.
+CYCLE_REPEATS = 2
 LAPLACIANS = ("graph", "cotan")
 
 
@@ -67,6 +70,9 @@ def _adjacency_pattern(n_vertices: int, faces: np.ndarray) -> sp.csr_matrix:
     rows = np.concatenate([a, b])
     cols = np.concatenate([b, a])
     del a, b
+    if np.any((faces[:, 0] == faces[:, 1]) | (faces[:, 1] == faces[:, 2]) | (faces[:, 2] == faces[:, 0])):
+        keep = rows != cols  # degenerate faces: no vertex is its own neighbour
+        rows, cols = rows[keep], cols[keep]
     # boolean entries: duplicates merge by "or", and the conversion moves 1 byte an entry, not 8
     A = sp.csr_matrix((np.ones(len(rows), dtype=bool), (rows, cols)), shape=(n_vertices, n_vertices))
     A.sum_duplicates()
@@ -125,9 +131,9 @@ def mesh_laplacian(vertices: np.ndarray, faces: np.ndarray, kind: str = "graph")
 def _reuse_freed_memory():
     """While the block runs, glibc keeps freed memory for reuse instead of unmapping it.
 
-    LOBPCG and the V-cycle allocate fresh n-vectors every iteration; glibc serves blocks over
-    32 MB with new mappings, and faulting those pages in costs more than the arithmetic on
-    them (measured: 14M vertices, 56 s -> 43 s on the 2-core VM). Afterwards the settings go
+    LOBPCG and the multigrid cycle allocate fresh n-vectors every iteration; glibc serves
+    blocks over 32 MB with new mappings, and faulting their pages in costs more than the
+    arithmetic on them (measured: 14M vertices, 56 s -> 43 s on the 2-core VM). Afterwards the settings go
     back to glibc's defaults and the freed memory is returned. No-op where glibc is absent.
     """
     try:
@@ -184,8 +190,7 @@ def _hierarchy(L: sp.csr_matrix, max_coarse: int = 400):
     CSR: pyamg forms its prolongators as 1x1-block BSR matrices whose products cost about a
     second per million vertices. With theta = 0 every connection is strong, so the matrix
     itself is the aggregation graph. Deterministic (Gershgorin-weighted Jacobi smoothing of the
-    prolongator, no random spectral-radius estimate); the cycle is the symmetric V-cycle of
-    ``SMOOTHERS``."""
+    prolongator, no random spectral-radius estimate); ``_cycle`` applies it."""
     _require_pyamg()
     from pyamg.aggregation.aggregate import standard_aggregation
     from pyamg.aggregation.tentative import fit_candidates
@@ -219,26 +224,37 @@ def _hierarchy(L: sp.csr_matrix, max_coarse: int = 400):
     return ml
 
 
-def _vcycle(ml, start: int):
-    """One V-cycle of the hierarchy from level ``start`` down, as a LinearOperator: what
-    ``ml.aspreconditioner()`` applies, without the two residual norms pyamg's ``solve``
-    computes around every cycle (two extra fine-level products per LOBPCG iteration)."""
+def _cycle(ml, start: int):
+    """The preconditioner: one multigrid cycle of the hierarchy from level ``start`` down, as a
+    LinearOperator. A W-cycle (each coarse problem gets two cycles: at 4M vertices 6 LOBPCG
+    iterations instead of 11 for a V-cycle, for about a quarter more work per cycle), written
+    out instead of ``ml.aspreconditioner('W')`` to skip the two residual norms pyamg's
+    ``solve`` computes around every cycle (two extra fine-level products per iteration)."""
     from scipy.sparse.linalg import LinearOperator
 
     levels = ml.levels
 
-    def cycle(k: int, b: np.ndarray) -> np.ndarray:
+    def cycle(k: int, b: np.ndarray, x: np.ndarray) -> None:  # improves x for A_k x = b in place
         lv = levels[k]
         if k == len(levels) - 1:
-            return np.asarray(ml.coarse_solver(lv.A, b)).reshape(b.shape)
-        x = np.zeros_like(b)
+            x[:] = np.asarray(ml.coarse_solver(lv.A, b)).reshape(b.shape)
+            return
         lv.presmoother(lv.A, x, b)
-        x += lv.P @ cycle(k + 1, lv.R @ (b - lv.A @ x))
+        coarse_b = lv.R @ (b - lv.A @ x)
+        coarse_x = np.zeros_like(coarse_b)
+        for _ in range(CYCLE_REPEATS):
+            cycle(k + 1, coarse_b, coarse_x)
+        x += lv.P @ coarse_x
         lv.postsmoother(lv.A, x, b)
+
+    def apply(b: np.ndarray) -> np.ndarray:
+        b = np.asarray(b, dtype=np.float64).ravel()
+        x = np.zeros_like(b)
+        cycle(start, b, x)
         return x
 
     n = levels[start].A.shape[0]
-    return LinearOperator((n, n), matvec=lambda b: cycle(start, np.asarray(b, dtype=np.float64).ravel()), dtype=np.float64)
+    return LinearOperator((n, n), matvec=apply, dtype=np.float64)
 
 
 def _level_masses(ml, mass: np.ndarray) -> list[np.ndarray]:
@@ -300,7 +316,7 @@ def _smooth(A: sp.csr_matrix, mass: np.ndarray | None, X: np.ndarray, lam: float
 def _fiedler_amg(L: sp.csr_matrix, mass: np.ndarray | None, tol: float, maxiter: int,
                  seed: int) -> tuple[np.ndarray, float, float, int]:
     """Cascade up the AMG hierarchy: the coarsest level's Fiedler vector (dense), interpolated
-    and refined by LOBPCG level by level (each preconditioned by the V-cycle below it), to the
+    and refined by LOBPCG level by level (each preconditioned by the cycle below it), to the
     finest level where it is solved to ``tol``."""
     ml = _hierarchy(L)
     levels = ml.levels
@@ -308,7 +324,7 @@ def _fiedler_amg(L: sp.csr_matrix, mass: np.ndarray | None, tol: float, maxiter:
     masses = _level_masses(ml, np.ones(n) if mass is None else mass)
     if len(levels) == 1 or levels[-1].A.shape[0] < 3:  # no useful coarse level: random start
         X = np.random.default_rng(seed).standard_normal((n, 1))
-        X, lam, res, its = _lobpcg(L, mass, X, None, _vcycle(ml, 0), np.ones((n, 1)), tol, maxiter)
+        X, lam, res, its = _lobpcg(L, mass, X, None, _cycle(ml, 0), np.ones((n, 1)), tol, maxiter)
         return X[:, 0], lam, res, its
     x, lam = _fiedler_dense(levels[-1].A.tocsr(), masses[-1])
     X = x[:, None]
@@ -316,7 +332,7 @@ def _fiedler_amg(L: sp.csr_matrix, mass: np.ndarray | None, tol: float, maxiter:
         B = mass if k == 0 else masses[k]
         X = _smooth(levels[k].A, B, levels[k].P @ X, lam)
         level_tol, level_iter = (tol, maxiter) if k == 0 else (max(tol, CASCADE_TOL), CASCADE_ITER)
-        M = _vcycle(ml, k)
+        M = _cycle(ml, k)
         X, lam, res, its = _lobpcg(levels[k].A, B, X, lam, M, levels[k].B, level_tol, level_iter)
     return X[:, 0], lam, res, its
 
@@ -340,8 +356,8 @@ def fiedler(vertices: np.ndarray, faces: np.ndarray, *, kind: str = "graph", tol
     vertices : (n, 3) float, mm; faces : (m, 3) int
     kind : Laplacian, 'graph' (B = I) or 'cotan' (generalised problem L x = lam M x with the
         lumped mass M, normalised to mean 1)
-    tol : relative residual ||L x - lam B x|| / (lam ||B x||) to reach (1e-2 gives a vector
-        whose ranks agree with a fully converged one to a Spearman correlation of 0.99999+)
+    tol : relative residual ||L x - lam B x|| / (lam ||B x||) to reach; the default 0.1 gives,
+        on a 1M-vertex capsule, 1 - cos = 2e-9 against a vector solved to 1e-6 (BENCHMARKS.md)
     maxiter : LOBPCG iterations per component at most; seed : random start where the AMG
         hierarchy has a single level
     returns : FiedlerResult; ``values`` is B-orthogonal to the constant vector (mass-weighted

@@ -35,6 +35,20 @@ def _parameter_error(message: str):
     return ParameterError(message)
 
 
+def _checked(make):
+    """Run ``make()`` (an engine parameter check); its errors name the API's arguments
+    (``border``, ``build_volume``) instead of the command line's options (``--border``)."""
+    import re
+
+    from core.errors import ParameterError
+
+    try:
+        return make()
+    except ParameterError as exc:
+        text = re.sub(r"--([a-z][a-z-]*)", lambda m: m.group(1).replace("-", "_"), str(exc))
+        raise ParameterError(text) from exc
+
+
 def _check_int(name: str, value, minimum: int):
     if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
         raise _parameter_error(f"{name} must be an integer >= {minimum}, got {value!r}")
@@ -163,5 +177,183 @@ def find_tessellations(doc=None) -> list:
     return [o for o in (doc.Objects if doc else []) if _tess.is_tessellation(o)]
 
 
+# --------------------------------------------------------------------------- decomposition
+
+
+def make_decomposition(tessellation_obj, border: float = 4.0, shell: float = 1.0, steps: int = 2,
+                       rise: float = 1.0, inlay: float = 1.5, clearance: float = 0.4,
+                       mould: bool = False, name: str = "Decomposition"):
+    """Add a Decomposition of a Tessellation object to its document (not yet computed: call
+    ``doc.recompute()``).
+
+    tessellation_obj : a Tessera Tessellation (it links to it: a change of the cells marks the
+        decomposition for recompute)
+    border, shell, rise, inlay, clearance : mm, as for ``tessera decompose`` (``Border``,
+        ``Shell``, ``Rise``, ``Inlay``, ``Clearance``); steps : staircase steps (``Steps``);
+        mould : the mould-like variant without steps (``Mould``)
+    name : the object's internal name (FreeCAD makes it unique)
+
+    Returns the new ``App::DocumentObjectGroupPython``; after a recompute its ``Group`` holds
+    the parts (``skeleton``, ``shell_000``, ... as ``Mesh::Feature``) and its read-only
+    properties the volumes (``TotalVolume``, ``ShellVolume``, ``SkeletonVolume``,
+    ``SolidSkinVolume``, mm^3) and the engine's ``Report`` (JSON). Raises
+    ``core.errors.ParameterError`` for a bad argument (nothing is added then); errors while
+    decomposing go to ``Status`` and the Report view. The tessellation is hidden.
+    """
+    from core.parts import DecomposeParams
+
+    from freecad_workbench.features import decomposition as _dec
+
+    _tessellation(tessellation_obj)
+    _check_int("steps", steps, 0)
+    _checked(lambda: DecomposeParams(border=border, shell=shell, steps=steps, rise=rise,
+                                     inlay=inlay, clearance=clearance, mould=bool(mould)))
+    doc = tessellation_obj.Document
+    obj = doc.addObject("App::DocumentObjectGroupPython", name)
+    _dec.Decomposition(obj)
+    obj.Tessellation = tessellation_obj
+    obj.Border, obj.Shell, obj.Steps = float(border), float(shell), int(steps)
+    obj.Rise, obj.Inlay, obj.Clearance = float(rise), float(inlay), float(clearance)
+    obj.Mould = bool(mould)
+    tessellation_obj.Visibility = False
+    return obj
+
+
+def is_decomposition(obj) -> bool:
+    """True for a Tessera Decomposition object."""
+    from freecad_workbench.features.decomposition import is_decomposition as _is
+
+    return _is(obj)
+
+
+def decomposition(obj):
+    """The engine's ``core.decompose.Decomposition`` of a Decomposition object (cached; computed
+    now after reopening a document). Raises ``core.errors.TesseraError`` if it cannot be made."""
+    if not is_decomposition(obj):
+        raise _parameter_error(f"{getattr(obj, 'Label', repr(obj))} is not a Tessera "
+                               "decomposition")
+    return obj.Proxy.core(obj)
+
+
+# --------------------------------------------------------------------------- fabrication
+
+
+def make_fabrication(decomposition_obj, build_volume=(380.0, 284.0, 380.0), cuts: str = "all",
+                     connector: str = "bolt:M3", spacing: float = 3.0, labels: bool = True,
+                     name: str = "Fabrication"):
+    """Add a Fabrication of a Decomposition object to its document (not yet computed: call
+    ``doc.recompute()``).
+
+    decomposition_obj : a Tessera Decomposition (linked, like the decomposition's tessellation)
+    build_volume : x, y, z mm (``BuildVolume``); cuts : ``all``, ``fit`` or the path of a cuts
+        file (``Cuts`` all/fit/file and ``CutsFile``); connector : ``bolt:M3``, ``snap``,
+        ``pin``, ``none``, ... (``Connector``); spacing : mm between packed parts
+        (``Spacing``); labels : deboss the numbers (``Labels``), as for ``tessera fabricate``
+    name : the object's internal name
+
+    Returns the new ``App::DocumentObjectGroupPython``; after a recompute its ``Group`` holds
+    the groups ``Parts`` (one ``Mesh::Feature`` per part, labelled by name), ``CutPlanes`` and
+    ``Connectors`` (``Part::Feature`` solids) and ``Builds`` (placed copies per build), and its
+    read-only properties ``PartCount``, ``BuildCount``, ``Density``, ``Report`` (JSON), ...
+    Raises ``core.errors.ParameterError`` for a bad argument (nothing is added then). The
+    decomposition's parts are hidden.
+    """
+    from core.fabricate import FabricateParams
+
+    from freecad_workbench.features import fabrication as _fab
+
+    if not is_decomposition(decomposition_obj):
+        raise _parameter_error(f"{getattr(decomposition_obj, 'Label', repr(decomposition_obj))} "
+                               "is not a Tessera decomposition")
+    try:
+        volume = tuple(float(v) for v in build_volume)
+    except (TypeError, ValueError):
+        raise _parameter_error(f"build_volume must be three sizes in mm, got {build_volume!r}")
+    cuts = os.fspath(cuts) if isinstance(cuts, os.PathLike) else cuts
+    if not isinstance(cuts, str) or not cuts:
+        raise _parameter_error(f"cuts must be 'all', 'fit' or a cuts file path, got {cuts!r}")
+    if cuts not in ("all", "fit"):
+        cuts = os.path.abspath(cuts)
+        if not os.path.isfile(cuts):
+            raise _parameter_error(f"cuts: {cuts} is not 'all', 'fit' or an existing cuts file")
+    _checked(lambda: FabricateParams(build_volume=volume, cuts=cuts, connector=connector,
+                                     spacing=spacing, labels=bool(labels)))
+    doc = decomposition_obj.Document
+    obj = doc.addObject("App::DocumentObjectGroupPython", name)
+    _fab.Fabrication(obj)
+    obj.Decomposition = decomposition_obj
+    obj.BuildVolume = FreeCAD.Vector(*volume)
+    if cuts in ("all", "fit"):
+        obj.Cuts = cuts
+    else:
+        obj.Cuts = "file"
+        obj.CutsFile = cuts
+    obj.Connector = str(connector)
+    obj.Spacing = float(spacing)
+    obj.Labels = bool(labels)
+    for child in decomposition_obj.Group:
+        child.Visibility = False
+    return obj
+
+
+def is_fabrication(obj) -> bool:
+    """True for a Tessera Fabrication object."""
+    from freecad_workbench.features.fabrication import is_fabrication as _is
+
+    return _is(obj)
+
+
+def fabrication(obj):
+    """The engine's ``core.fabricate.Fabrication`` of a Fabrication object (cached; computed now
+    after reopening a document). Raises ``core.errors.TesseraError`` if it cannot be made."""
+    if not is_fabrication(obj):
+        raise _parameter_error(f"{getattr(obj, 'Label', repr(obj))} is not a Tessera fabrication")
+    return obj.Proxy.core(obj)
+
+
+def export_fabrication(fab_obj, folder) -> dict:
+    """Write what ``tessera fabricate`` writes into ``folder``: ``parts/*.stl``,
+    ``builds/build_K.3mf``, ``parts.csv``, ``parts.json``, ``assembly.md``, ``cuts.json``,
+    ``report.json`` and previews (``core.fabfiles.write_fabrication``). Returns the report.
+
+    Uses the fabrication cached by the last recompute; after reopening a document (or when the
+    inputs changed since) it decomposes and fabricates again first. Raises
+    ``core.errors.TesseraError`` when that fails (the message is also in the Report view).
+    """
+    from freecad_workbench.features import fabrication as _fab
+
+    if not is_fabrication(fab_obj):
+        raise _parameter_error(f"{getattr(fab_obj, 'Label', repr(fab_obj))} is not a Tessera "
+                               "fabrication")
+    folder = os.path.abspath(os.fspath(folder))
+    if os.path.exists(folder) and not os.path.isdir(folder):
+        raise _parameter_error(f"{folder}: exists and is not a folder; give a folder for the parts")
+    try:
+        return _fab.export(fab_obj, folder)
+    except Exception as exc:
+        from core.errors import TesseraError
+
+        if isinstance(exc, TesseraError):
+            from freecad_workbench.features.base import one_line
+
+            FreeCAD.Console.PrintError(f"Tessera: {fab_obj.Label}: export failed: "
+                                       f"{one_line(str(exc))}\n")
+        raise
+
+
+def find_decompositions(doc=None) -> list:
+    """The Decomposition objects of ``doc`` (default: the active document)."""
+    doc = doc or FreeCAD.ActiveDocument
+    return [o for o in (doc.Objects if doc else []) if is_decomposition(o)]
+
+
+def find_fabrications(doc=None) -> list:
+    """The Fabrication objects of ``doc`` (default: the active document)."""
+    doc = doc or FreeCAD.ActiveDocument
+    return [o for o in (doc.Objects if doc else []) if is_fabrication(o)]
+
+
 __all__ = ["make_tessellation", "apply_edits", "tessellation_editor", "is_tessellation",
-           "find_tessellations"]
+           "find_tessellations", "make_decomposition", "is_decomposition", "decomposition",
+           "find_decompositions", "make_fabrication", "is_fabrication", "fabrication",
+           "export_fabrication", "find_fabrications"]

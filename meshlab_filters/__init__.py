@@ -6,6 +6,7 @@
     tf.edit(ms, ops=[{"op": "remove", "cell": 4}])
     tf.relax(ms, iterations=2)
     tf.decompose(ms)                     # one layer per part: skeleton, shell_000, ...
+    tf.fabricate(ms, output_dir="fab")   # one layer per numbered part: shell_1, junction_1-2-5, ...; fab/
     tf.export_project(ms, "spot.mlp")    # a MeshLab project, one PLY per layer
 
 Importing this package imports pymeshlab, which cannot share a process with FreeCAD.
@@ -14,6 +15,7 @@ Importing this package imports pymeshlab, which cannot share a process with Free
 from .filters import (CELL_ATTRIBUTE, LAYER_SUFFIX, Session, edit, editor_of, forget, relax, session_of,
                       tessellate, tessera_layers)
 from .decompose import decompose, part_layers
+from .fabricate import fabricate, fabrication_layers, fabrication_report
 from .project import export_project, layer_ids, save_layer_ply
 from .registry import (FILTERS, FilterParameterError, FilterSpec, Param, format_filter_list, get_filter, load_all,
                        tessera_filter)
@@ -23,7 +25,8 @@ FILTER_NAMES = tuple(load_all())
 
 __all__ = [
     "CELL_ATTRIBUTE", "FILTERS", "FILTER_NAMES", "FilterParameterError", "FilterSpec", "LAYER_SUFFIX", "Param",
-    "ScriptError", "Session", "UnknownFilterError", "decompose", "edit", "editor_of", "export_project", "forget",
+    "ScriptError", "Session", "UnknownFilterError", "decompose", "edit", "editor_of", "export_project", "fabricate",
+    "fabrication_layers", "fabrication_report", "forget",
     "format_filter_list", "get_filter", "layer_ids", "load_all", "part_layers", "read_script", "relax", "run_script",
     "save_layer_ply", "session_of", "tessellate", "tessera_filter", "tessera_layers",
 ]

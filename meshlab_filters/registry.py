@@ -29,7 +29,8 @@ import numpy as np
 from core.errors import ParameterError
 
 #: modules whose import registers filters, in listing order
-FILTER_MODULES = ("meshlab_filters.filters", "meshlab_filters.decompose", "meshlab_filters.project")
+FILTER_MODULES = ("meshlab_filters.filters", "meshlab_filters.decompose", "meshlab_filters.fabricate",
+                  "meshlab_filters.project")
 
 _NO_DEFAULT = inspect.Parameter.empty
 

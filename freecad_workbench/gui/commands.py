@@ -84,15 +84,165 @@ class TessellateCommand:
                                        f"{' '.join(str(exc).split())}\n")
 
 
+def _icon(name: str) -> str:
+    """The command's own icon if the workbench has one, else the workbench icon."""
+    import os
+
+    path = paths.icon(name)
+    return path if os.path.isfile(path) else paths.ICON_PATH
+
+
+def _report_failure(what: str, exc: Exception) -> None:
+    """One line in the Report view, never an exception dialog."""
+    from core.errors import TesseraError
+
+    text = " ".join(str(exc).split())
+    if not isinstance(exc, TesseraError):
+        text = f"{type(exc).__name__}: {text}"
+    FreeCAD.Console.PrintError(f"Tessera: {what} failed: {text}\n")
+
+
+def _selected(test) -> List:
+    return [obj for obj in FreeCADGui.Selection.getSelection() if test(obj)]
+
+
+def _recompute_in_transaction(doc, title: str, make) -> None:
+    """``make()`` (adds objects) and a recompute as one undoable step."""
+    doc.openTransaction(title)
+    try:
+        obj = make()
+        doc.recompute()
+    except Exception:
+        doc.abortTransaction()
+        raise
+    doc.commitTransaction()
+    FreeCADGui.Selection.clearSelection()
+    FreeCADGui.Selection.addSelection(obj)
+
+
+class DecomposeCommand:
+    """Decompose the selected Tessellation into a staircase skeleton and one shell per cell."""
+
+    def GetResources(self) -> Dict[str, str]:
+        return {
+            "Pixmap": _icon("Tessera_Decompose"),
+            "MenuText": "Decompose",
+            "ToolTip": "Turn the selected Tessellation into a staircase skeleton and one shell "
+                       "per cell (parameters: Border, Shell, Steps, ... in the property editor)",
+        }
+
+    def IsActive(self) -> bool:
+        try:
+            from freecad_workbench import api
+
+            return FreeCAD.ActiveDocument is not None and bool(_selected(api.is_tessellation))
+        except Exception:
+            return False
+
+    def Activated(self) -> None:
+        try:
+            from freecad_workbench import api
+
+            found = _selected(api.is_tessellation)
+            if not found:
+                FreeCAD.Console.PrintError("Tessera: select a Tessellation to decompose\n")
+                return
+            tess = found[0]
+            _recompute_in_transaction(tess.Document, "Tessera Decompose",
+                                      lambda: api.make_decomposition(tess))
+        except Exception as exc:
+            _report_failure("Decompose", exc)
+
+
+class FabricateCommand:
+    """Cut, connect, number and pack the parts of the selected Decomposition."""
+
+    def GetResources(self) -> Dict[str, str]:
+        return {
+            "Pixmap": _icon("Tessera_Fabricate"),
+            "MenuText": "Fabricate",
+            "ToolTip": "Cut the selected Decomposition's skeleton, join connectors, number the "
+                       "parts and pack them into build volumes",
+        }
+
+    def IsActive(self) -> bool:
+        try:
+            from freecad_workbench import api
+
+            return FreeCAD.ActiveDocument is not None and bool(_selected(api.is_decomposition))
+        except Exception:
+            return False
+
+    def Activated(self) -> None:
+        try:
+            from freecad_workbench import api
+
+            found = _selected(api.is_decomposition)
+            if not found:
+                FreeCAD.Console.PrintError("Tessera: select a Decomposition to fabricate\n")
+                return
+            dec = found[0]
+            _recompute_in_transaction(dec.Document, "Tessera Fabricate",
+                                      lambda: api.make_fabrication(dec))
+        except Exception as exc:
+            _report_failure("Fabricate", exc)
+
+
+class ExportPartsCommand:
+    """Write the selected Fabrication's files (STL parts, 3MF builds, lists) into a folder."""
+
+    def GetResources(self) -> Dict[str, str]:
+        return {
+            "Pixmap": _icon("Tessera_ExportParts"),
+            "MenuText": "Export parts...",
+            "ToolTip": "Write the selected Fabrication as tessera fabricate does: parts/*.stl, "
+                       "builds/*.3mf, parts.csv, assembly.md, cuts.json, report.json",
+        }
+
+    def IsActive(self) -> bool:
+        try:
+            from freecad_workbench import api
+
+            return FreeCAD.ActiveDocument is not None and bool(_selected(api.is_fabrication))
+        except Exception:
+            return False
+
+    def Activated(self) -> None:
+        try:
+            from freecad_workbench import api
+
+            found = _selected(api.is_fabrication)
+            if not found:
+                FreeCAD.Console.PrintError("Tessera: select a Fabrication to export\n")
+                return
+            from PySide import QtGui
+
+            folder = QtGui.QFileDialog.getExistingDirectory(
+                FreeCADGui.getMainWindow(), f"Export {found[0].Label} into folder")
+            if not folder:
+                return
+            report = api.export_fabrication(found[0], folder)
+            FreeCAD.Console.PrintMessage(
+                f"Tessera: {found[0].Label}: {report['parts']} parts in "
+                f"{len(report['builds'])} build(s) written to {folder}\n")
+        except Exception as exc:
+            _report_failure("Export parts", exc)
+
+
 #: Command name -> command class. Names are public API (macros, toolbars): never rename one.
 COMMANDS: Dict[str, type] = {
     "Tessera_Tessellate": TessellateCommand,
+    "Tessera_Decompose": DecomposeCommand,
+    "Tessera_Fabricate": FabricateCommand,
+    "Tessera_ExportParts": ExportPartsCommand,
     "Tessera_About": AboutCommand,
 }
 
 #: Commands shown in the workbench toolbar and menu, in order (``"Separator"`` allowed).
-TOOLBAR: List[str] = ["Tessera_Tessellate", "Separator", "Tessera_About"]
-MENU: List[str] = ["Tessera_Tessellate", "Separator", "Tessera_About"]
+TOOLBAR: List[str] = ["Tessera_Tessellate", "Tessera_Decompose", "Tessera_Fabricate",
+                      "Tessera_ExportParts", "Separator", "Tessera_About"]
+MENU: List[str] = ["Tessera_Tessellate", "Tessera_Decompose", "Tessera_Fabricate",
+                   "Tessera_ExportParts", "Separator", "Tessera_About"]
 
 
 def register() -> List[str]:
