@@ -49,6 +49,29 @@ def assembly_order(fab: Fabrication) -> list[str]:
     return order
 
 
+def fabrication_report(fab: Fabrication, builds: list[dict] | None = None) -> dict:
+    """The report of a fabrication (JSON-ready): parameters, counts, every cut and its connector
+    outcome, label notes, assembly wavefronts, builds (``builds``: their entries with files, else
+    made here without), timings, the decomposition's report without its part list."""
+    if builds is None:
+        builds = [{"parts": len(b.placements), "density": round(b.density, 4),
+                   "packed_density": round(b.packed_density, 4), "height_mm": round(b.height, 2)}
+                  for b in fab.packing.builds]
+    return {
+        "parameters": {"build_volume": list(fab.params.build_volume), "cuts": fab.params.cuts,
+                       "connector": fab.params.connector, "spacing": fab.params.spacing, "labels": fab.params.labels},
+        "parts": len(fab.parts), "shells": fab.kinds.count("shell"), "junctions": fab.kinds.count("junction"),
+        "cuts": [{"cells": list(c.plane.cells), "enabled": c.plane.enabled, "origin": list(c.plane.origin),
+                  "parts": list(c.parts) if c.parts else None, "connector": c.connector} for c in fab.cuts],
+        "connectors_joined": sum(1 for c in fab.cuts if c.connector == "joined"),
+        "label_notes": fab.label_notes,
+        "assembly_wavefront": fab.order_comparison,
+        "builds": builds,
+        "timings_s": fab.timings,
+        "decomposition": {k: v for k, v in fab.decomposition.report().items() if k != "parts"},
+    }
+
+
 def write_fabrication(fab: Fabrication, folder: str | Path, png: bool = True) -> dict:
     """Write everything (see the module docstring); returns the report (also in report.json)."""
     out = Path(folder)
@@ -71,19 +94,7 @@ def write_fabrication(fab: Fabrication, folder: str | Path, png: bool = True) ->
     write_text(out / "parts.csv", buf.getvalue())
     write_text(out / "assembly.md", _assembly_text(fab, rows))
     write_cuts(out / "cuts.json", [c.plane for c in fab.cuts])
-    report = {
-        "parameters": {"build_volume": list(fab.params.build_volume), "cuts": fab.params.cuts,
-                       "connector": fab.params.connector, "spacing": fab.params.spacing, "labels": fab.params.labels},
-        "parts": len(fab.parts), "shells": fab.kinds.count("shell"), "junctions": fab.kinds.count("junction"),
-        "cuts": [{"cells": list(c.plane.cells), "enabled": c.plane.enabled, "origin": list(c.plane.origin),
-                  "parts": list(c.parts) if c.parts else None, "connector": c.connector} for c in fab.cuts],
-        "connectors_joined": sum(1 for c in fab.cuts if c.connector == "joined"),
-        "label_notes": fab.label_notes,
-        "assembly_wavefront": fab.order_comparison,
-        "builds": builds,
-        "timings_s": fab.timings,
-        "decomposition": {k: v for k, v in fab.decomposition.report().items() if k != "parts"},
-    }
+    report = fabrication_report(fab, builds)
     if png:
         report["previews"] = [str(p) for p in _previews(fab, out)]
     write_text(out / "report.json", json.dumps(report, indent=1, default=float))
