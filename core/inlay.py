@@ -97,7 +97,8 @@ class InlayLayout:
         """This layout with the offset directions of every vertex within ``reach`` mm of the border
         taken from the nearest border point (blending back to its own over ``blend`` mm further):
         the walls of the staircase and the shells' sides then run parallel to the skeleton's wall,
-        instead of converging where the surface bends. The mitre follows the new directions."""
+        instead of converging where the surface bends; across a crease (directions more than 30
+        to 60 degrees apart) a vertex keeps its own. The mitre follows the new directions."""
         border = self.border_edges()
         if len(border) == 0:
             return self
@@ -105,7 +106,11 @@ class InlayLayout:
         inside = np.flatnonzero(self.distance > 0)
         _, seg, u = near.nearest(self.vertices[inside], self.vertex_cell[inside])
         at_border = (1 - u)[:, None] * self.directions[border[seg, 0]] + u[:, None] * self.directions[border[seg, 1]]
-        alpha = np.clip(1 - (self.distance[inside] - reach) / max(blend, 1e-9), 0.0, 1.0)[:, None]
+        alpha = np.clip(1 - (self.distance[inside] - reach) / max(blend, 1e-9), 0.0, 1.0)
+        # across a crease the border's direction is another face's: keep the vertex's own there
+        # (fully below 60 degrees apart, blending in between)
+        cos = np.einsum("ij,ij->i", at_border, self.directions[inside])
+        alpha = (alpha * np.clip((cos - 0.5) / (np.cos(np.radians(30)) - 0.5), 0.0, 1.0))[:, None]
         directions = self.directions.copy()
         mixed = alpha * at_border + (1 - alpha) * directions[inside]
         directions[inside] = mixed / np.maximum(np.linalg.norm(mixed, axis=1, keepdims=True), 1e-300)

@@ -172,7 +172,7 @@ def skeleton_depths(layout: InlayLayout, params: DecomposeParams) -> tuple[np.nd
     full = np.stack([np.full(len(layout.vertices), d) for d, _ in profile], axis=1) + miter * \
         np.array([g for _, g in profile])[None, :]                   # (n, j), mitred gaps included
     deepest = full[:, -1]
-    band = layout.distance <= 0
+    band = layout.distance < 0  # the border itself (distance 0) carries the inlay wall: never above the clearance
     pivot = np.where(band, 0.0, params.shell + layout.miter * params.clearance if params.n_steps else 0.0)
     share = np.clip((layout.limit - pivot) / np.maximum(deepest - pivot, 1e-9), 0.0, 1.0)
     depths = np.where(full > pivot[:, None], pivot[:, None] + (full - pivot[:, None]) * share[:, None], full)
