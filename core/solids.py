@@ -29,9 +29,12 @@ def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
 def boundary_edges(faces: np.ndarray) -> np.ndarray:
     """Directed edges (a, b) used by one face only, in that face's orientation. (k, 2)."""
     e = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
-    key = np.sort(e, axis=1)
-    _, inverse, counts = np.unique(key, axis=0, return_inverse=True, return_counts=True)
-    return e[counts[inverse.ravel()] == 1]
+    if len(e) == 0:
+        return e.reshape(0, 2)
+    n = int(e.max()) + 1
+    key = np.minimum(e[:, 0], e[:, 1]).astype(np.int64) * n + np.maximum(e[:, 0], e[:, 1])
+    _, inverse, counts = np.unique(key, return_inverse=True, return_counts=True)
+    return e[counts[inverse] == 1]
 
 
 def slab(vertices: np.ndarray, faces: np.ndarray, normals: np.ndarray, top: float, bottom: float) -> tuple[np.ndarray, np.ndarray]:
