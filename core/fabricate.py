@@ -134,7 +134,7 @@ def fabricate(dec: Decomposition, params: FabricateParams | None = None,
         records.append(rec)
     lap("cuts")
     say(0.3, "joining connectors")
-    pieces = _join_connectors(pieces, records, params, dp)
+    pieces = _join_connectors(pieces, records, params, dp, tess.context)
     lap("connectors")
     say(0.5, "numbering the parts")
     numbers, comparison = _shell_numbers(tess)
@@ -192,11 +192,23 @@ def _sides(mans: list, plane: CutPlane, dp) -> tuple[int, int]:
     return (_containing(mans, probe - (CUT_GAP + 0.4) * n), _containing(mans, probe + (CUT_GAP + 0.4) * n))
 
 
-def _join_connectors(pieces: list[Part], records: list[CutRecord], params: FabricateParams, dp) -> list[Part]:
-    """Find each enabled cut's two parts and join the connector to both (in place of the parts)."""
+def _closed_model(ctx) -> tuple[np.ndarray, np.ndarray] | None:
+    """The input surface as a solid for the connectors' through-the-surface check, if it is closed
+    (an open scan has no inside to check against; its report says so)."""
+    from .solids import boundary_edges
+
+    return None if len(boundary_edges(ctx.input_faces)) else (ctx.input_vertices, ctx.input_faces)
+
+
+def _join_connectors(pieces: list[Part], records: list[CutRecord], params: FabricateParams, dp,
+                     dec_context) -> list[Part]:
+    """Find each enabled cut's two parts and join the connector to both (in place of the parts);
+    each is checked for alignment, for staying inside the model (closed models) and against the
+    connectors already on its parts."""
     from .connectors import build_connector, check_connector, cut_frame, fits_on_face, join_side, parse_connector, place
 
     spec = parse_connector(params.connector)
+    model = _closed_model(dec_context)
     mans = [_manifold(p) for p in pieces]
     verts = [p.vertices for p in pieces]
     faces = [p.faces for p in pieces]
@@ -222,7 +234,7 @@ def _join_connectors(pieces: list[Part], records: list[CutRecord], params: Fabri
             continue
         origin = np.asarray(p.origin) + bottom * up
         geometry = place(build_connector(spec), cut_frame(origin, n, up))
-        check = check_connector(geometry, others=placed_on.get(ia, []) + placed_on.get(ib, []))
+        check = check_connector(geometry, model=model, others=placed_on.get(ia, []) + placed_on.get(ib, []))
         if not check.ok:
             rec.connector = "not joined: " + "; ".join(check.problems)
             continue
