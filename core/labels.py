@@ -127,6 +127,9 @@ def mesh_laplacian(vertices: np.ndarray, faces: np.ndarray, kind: str = "graph")
     raise ParameterError(f"Laplacian kind must be one of {', '.join(LAPLACIANS)}, got {kind!r}")
 
 
+BIG_MESH = 2_000_000  # vertices from which fiedler() tunes glibc's allocator for its run
+
+
 @contextlib.contextmanager
 def _reuse_freed_memory():
     """While the block runs, glibc keeps freed memory for reuse instead of unmapping it.
@@ -374,7 +377,8 @@ def fiedler(vertices: np.ndarray, faces: np.ndarray, *, kind: str = "graph", tol
         raise ParameterError(f"maxiter must be >= 1, got {maxiter!r}")
     if len(vertices) == 0:
         raise ParameterError("the mesh has no vertices")
-    with _reuse_freed_memory():
+    # glibc's tuning is process-wide: only worth it (and only done) for the biggest meshes
+    with _reuse_freed_memory() if len(vertices) >= BIG_MESH else contextlib.nullcontext():
         return _fiedler_mesh(vertices, faces, kind, tol, maxiter, seed)
 
 
