@@ -56,17 +56,20 @@ class FabricateParams:
 @dataclass
 class CutRecord:
     """What became of one cut: its plane, the two parts it separates (names), the connector's
-    outcome ('joined', or why not)."""
+    outcome ('joined', or why not) and, when joined, the connector's (4, 4) frame (its seat on
+    the cut face's inner edge; see core.connectors.cut_frame)."""
 
     plane: CutPlane
     parts: tuple[str, str] | None = None
     connector: str = ""
+    connector_frame: np.ndarray | None = None
 
 
 @dataclass
 class Fabrication:
     """Numbered parts and their builds. parts : every part (shells and skeleton pieces) with its
-    label; kinds: 'shell' or 'junction'; neighbours : labels of the parts each touches."""
+    label; kinds: 'shell' or 'junction'; neighbours : labels of the parts each touches;
+    cut_half_width : mm, half the width of the slab each cut removes."""
 
     decomposition: Decomposition
     params: FabricateParams
@@ -75,6 +78,7 @@ class Fabrication:
     kinds: list[str]
     neighbours: list[list[str]]
     cuts: list[CutRecord]
+    cut_half_width: float
     packing: object
     label_notes: dict[str, str]
     order_comparison: dict
@@ -162,7 +166,8 @@ def fabricate(dec: Decomposition, params: FabricateParams | None = None,
     packing = pack(parts, params.build_volume, params.spacing, names=labels)
     lap("packing")
     say(1.0, "done")
-    return Fabrication(dec, params, parts, labels, kinds, neighbours, records, packing, notes, comparison, timings)
+    return Fabrication(dec, params, parts, labels, kinds, neighbours, records, half_width, packing, notes, comparison,
+                       timings)
 
 
 def _manifold(part: Part):
@@ -233,7 +238,8 @@ def _join_connectors(pieces: list[Part], records: list[CutRecord], params: Fabri
             rec.connector = f"not joined: {why}"
             continue
         origin = np.asarray(p.origin) + bottom * up
-        geometry = place(build_connector(spec), cut_frame(origin, n, up))
+        seat = cut_frame(origin, n, up)
+        geometry = place(build_connector(spec), seat)
         check = check_connector(geometry, model=model, others=placed_on.get(ia, []) + placed_on.get(ib, []))
         if not check.ok:
             rec.connector = "not joined: " + "; ".join(check.problems)
@@ -248,6 +254,7 @@ def _join_connectors(pieces: list[Part], records: list[CutRecord], params: Fabri
         placed_on.setdefault(ia, []).append(geometry)
         placed_on.setdefault(ib, []).append(geometry)
         rec.connector = "joined"
+        rec.connector_frame = seat
     out = []
     for i, part in enumerate(pieces):
         from .solids import check_solid

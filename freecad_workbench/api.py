@@ -13,6 +13,10 @@ Example (``freecadcmd script.py``)::
     doc.recompute()
     print(tess.Status, tess.CellCount, len(tess.Labels))
     api.apply_edits(tess, [{"op": "insert", "vertex": 123}])
+    dec = api.make_decomposition(tess, shell=1.0)       # skeleton + one shell per cell
+    fab = api.make_fabrication(dec, connector="snap")  # cuts, connectors, labels, builds
+    doc.recompute()
+    api.export_fabrication(fab, "/tmp/demo_parts")
     doc.saveAs("/tmp/demo.FCStd")
 
 View providers are attached only when ``FreeCAD.GuiUp``, so documents made here open in the GUI
@@ -239,7 +243,7 @@ def decomposition(obj):
 
 
 def make_fabrication(decomposition_obj, build_volume=(380.0, 284.0, 380.0), cuts: str = "all",
-                     connector: str = "bolt:M3", spacing: float = 3.0, labels: bool = True,
+                     connector: str = "snap", spacing: float = 3.0, labels: bool = True,
                      name: str = "Fabrication"):
     """Add a Fabrication of a Decomposition object to its document (not yet computed: call
     ``doc.recompute()``).

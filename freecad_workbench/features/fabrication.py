@@ -1,0 +1,442 @@
+"""The Fabrication feature: a decomposition becomes numbered, connected parts packed in builds.
+
+An ``App::DocumentObjectGroupPython`` whose proxy is :class:`Fabrication`. It links to a
+Decomposition object (``Decomposition``, an ``App::PropertyLink``), runs
+``core.fabricate.fabricate`` on that decomposition and keeps its results as generated children,
+four groups of them:
+
+=============  =================================================================================
+``Parts``      one ``Mesh::Feature`` per part, labelled by its name (``shell_3``,
+               ``junction_1-2-5``): connectors joined, numbers debossed
+``CutPlanes``  one ``Part::Feature`` per enabled cut: the slab the cut removes (``CUT_GAP``
+               thick, as wide and deep as the engine's cut), built with cadquery
+``Connectors`` one ``Part::Feature`` per connector solid at each joined cut (``add_a``,
+               ``cut_a``, ..., ``hardware:bolt``), from ``core.connectors.connector_breps``; the
+               ``cut_*`` solids (what the connector removes) are hidden
+``Builds``     one group per build volume (``build_1``, ...), holding a placed copy
+               (``Mesh::Feature``, ``Placement`` from the packing) of each part in it; build
+               ``k`` is shifted by ``BuildOffset`` along x so that builds stand side by side next
+               to the model
+=============  =================================================================================
+
+Parameters: ``BuildVolume`` (three lengths), ``Cuts`` (``all``, ``fit`` or ``file``, then
+``CutsFile``), ``Connector`` (``snap``, ``bolt:M3``, ``pin``, ``none``, ...), ``Spacing``,
+``Labels``. Results (read-only): ``PartCount``, ``ShellCount``, ``JunctionCount``,
+``BuildCount``, ``CutCount``, ``ConnectorsJoined``, ``Density``, ``BuildDensities``, ``Report``
+(JSON), ``Status``.
+
+Like the Decomposition, ``execute`` fabricates only when its inputs changed (the decomposition's
+``InputHash``, the parameters, the cuts file's content). The engine's ``Fabrication`` is a
+run-time cache on the proxy; :func:`export` writes it with ``core.fabfiles.write_fabrication``,
+computing it again first when there is none (after reopening a document).
+
+Do not rename this module or the class: saved documents name them.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import json
+import os
+import time
+from typing import Dict
+
+import FreeCAD
+
+from freecad_workbench.features.base import (
+    HIDDEN, READ_ONLY, FeatureProxy, PropertySpec, proxy_of,
+)
+from freecad_workbench.features.decomposition import (
+    SHELL_COLOR, SKELETON_COLOR, StageProgress, file_digest, mesh_fill, mm, property_names,
+    run_reporting, set_color, set_info, sync_children,
+)
+
+TYPE = "Tessera::Fabrication"
+GROUP = "Fabrication"
+RESULT_GROUP = "Fabrication Result"
+
+#: ``Cuts`` choices: ``file`` means "read CutsFile".
+CUT_MODES = ("all", "fit", "file")
+
+_HASH_VERSION = 1
+CUT_COLOR = (0.85, 0.25, 0.2)
+CONNECTOR_COLOR = (0.95, 0.75, 0.2)
+HARDWARE_COLOR = (0.55, 0.55, 0.6)
+
+PROPERTIES = (
+    PropertySpec("App::PropertyLink", "Decomposition", GROUP,
+                 "The Tessera Decomposition whose parts are fabricated"),
+    PropertySpec("App::PropertyVectorDistance", "BuildVolume", GROUP,
+                 "Printer build volume x, y, z (default HP 5200: 380 x 284 x 380 mm)",
+                 FreeCAD.Vector(380.0, 284.0, 380.0)),
+    PropertySpec("App::PropertyEnumeration", "Cuts", GROUP,
+                 "Where to cut the skeleton: all arms, only as needed to fit the build volume "
+                 "(fit), or as in CutsFile (file)", "all", CUT_MODES),
+    PropertySpec("App::PropertyFile", "CutsFile", GROUP,
+                 "A cuts file (cuts.json, as written by an export) when Cuts is 'file'"),
+    PropertySpec("App::PropertyString", "Connector", GROUP,
+                 "Connector at each cut: bolt:M3, bolt:M3:insert, snap, pin, pin:3:separate, "
+                 "none (see core.connectors)", "snap"),
+    PropertySpec("App::PropertyLength", "Spacing", GROUP, "Gap between packed parts", 3.0),
+    PropertySpec("App::PropertyBool", "Labels", GROUP,
+                 "Deboss each part's number on its inner surface", True),
+    PropertySpec("App::PropertyLength", "BuildOffset", GROUP,
+                 "Gap between the model and the first build, and between builds, in the tree's "
+                 "Builds view (x)", 50.0),
+    PropertySpec("App::PropertyString", "Status", RESULT_GROUP,
+                 "Outcome of the last recompute", "", mode=READ_ONLY, output=True),
+    PropertySpec("App::PropertyInteger", "PartCount", RESULT_GROUP, "Number of parts", 0,
+                 mode=READ_ONLY, output=True),
+    PropertySpec("App::PropertyInteger", "ShellCount", RESULT_GROUP, "Number of shells", 0,
+                 mode=READ_ONLY, output=True),
+    PropertySpec("App::PropertyInteger", "JunctionCount", RESULT_GROUP,
+                 "Number of skeleton pieces (junctions)", 0, mode=READ_ONLY, output=True),
+    PropertySpec("App::PropertyInteger", "CutCount", RESULT_GROUP, "Number of enabled cuts", 0,
+                 mode=READ_ONLY, output=True),
+    PropertySpec("App::PropertyInteger", "ConnectorsJoined", RESULT_GROUP,
+                 "Cuts whose connector was joined to both parts", 0, mode=READ_ONLY,
+                 output=True),
+    PropertySpec("App::PropertyInteger", "BuildCount", RESULT_GROUP, "Number of builds", 0,
+                 mode=READ_ONLY, output=True),
+    PropertySpec("App::PropertyFloat", "Density", RESULT_GROUP,
+                 "Parts' volume / the builds' whole volume", 0.0, mode=READ_ONLY, output=True),
+    PropertySpec("App::PropertyFloatList", "BuildDensities", RESULT_GROUP,
+                 "Density of each build (parts' volume / build volume)", mode=READ_ONLY,
+                 output=True),
+    PropertySpec("App::PropertyString", "Report", RESULT_GROUP,
+                 "The fabrication report (JSON): parts, cuts and connectors, builds, timings",
+                 "", mode=READ_ONLY, output=True),
+    PropertySpec("App::PropertyFloat", "Seconds", RESULT_GROUP,
+                 "Time of the last fabrication, s", 0.0, mode=READ_ONLY, output=True),
+    PropertySpec("App::PropertyInteger", "Runs", RESULT_GROUP,
+                 "How many times the engine ran (diagnostics)", 0, mode=HIDDEN, output=True),
+    PropertySpec("App::PropertyString", "InputHash", RESULT_GROUP,
+                 "Hash of the decomposition and parameters of the results", "", mode=HIDDEN,
+                 output=True),
+)
+
+_OPTION_NAMES = (("--build-volume", "BuildVolume"), ("--spacing", "Spacing"),
+                 ("--cuts", "Cuts"), ("--connector", "Connector"))
+
+
+def _rename(message: str) -> str:
+    return property_names(property_names(message, _OPTION_NAMES))
+
+
+def fabricate_params(obj):
+    """The ``core.fabricate.FabricateParams`` of a Fabrication object (raises ParameterError)."""
+    from core.errors import ParameterError
+    from core.fabricate import FabricateParams
+
+    volume = obj.BuildVolume
+    cuts = str(obj.Cuts)
+    if cuts == "file":
+        cuts = str(obj.CutsFile or "")
+        if not cuts or not os.path.isfile(cuts):
+            raise ParameterError(f"Cuts is 'file' but CutsFile {cuts!r} is not a file; choose a "
+                                 "cuts file (cuts.json of an export) or set Cuts to all or fit")
+    return FabricateParams(build_volume=(volume.x, volume.y, volume.z), cuts=cuts,
+                           connector=str(obj.Connector).strip(), spacing=mm(obj.Spacing),
+                           labels=bool(obj.Labels))
+
+
+def upstream(obj):
+    """The Decomposition a Fabrication links to (raises TesseraError if none or failing)."""
+    from core.errors import TesseraError
+
+    from freecad_workbench.features.decomposition import is_decomposition
+
+    dec = obj.Decomposition
+    if dec is None:
+        raise TesseraError("no decomposition: set Decomposition to a Tessera Decomposition")
+    if not is_decomposition(dec):
+        raise TesseraError(f"{dec.Label!r} is not a Tessera Decomposition")
+    if not dec.InputHash:
+        raise TesseraError(f"{dec.Label} has no parts yet ({dec.Status or 'not computed'}); "
+                           "recompute it first")
+    if dec.Status.startswith("error"):
+        raise TesseraError(f"{dec.Label} failed ({dec.Status[7:]}); fix it first")
+    return dec
+
+
+def input_hash(obj, dec_key: str) -> str:
+    from dataclasses import asdict
+
+    params = asdict(fabricate_params(obj))
+    if params["cuts"] not in ("all", "fit"):
+        params["cuts"] = "file:" + file_digest(params["cuts"])
+    payload = {"v": _HASH_VERSION, "dec": dec_key, "params": params,
+               "offset": mm(obj.BuildOffset)}
+    return hashlib.sha256(json.dumps(payload, sort_keys=True, default=float).encode()).hexdigest()
+
+
+class Fabrication(FeatureProxy):
+    """Proxy of a Tessera fabrication (``App::DocumentObjectGroupPython``). State: properties
+    and child objects only; the engine's result is a run-time cache (:meth:`core`)."""
+
+    Type = TYPE
+    PROPERTIES = PROPERTIES
+
+    def __init__(self, obj) -> None:
+        super().__init__(obj)
+        self.onChanged(obj, "Cuts")
+
+    def cached(self, key: str):
+        cache = getattr(self, "_core", None)
+        return cache[1] if cache is not None and cache[0] == key else None
+
+    def drop_cache(self) -> None:
+        self._core = None
+
+    def core(self, obj):
+        """The engine's ``core.fabricate.Fabrication`` for the current inputs: cached, or
+        computed now (and published when the stored results are stale)."""
+        from freecad_workbench.features import decomposition as _dec
+
+        dec_obj = upstream(obj)
+        dec_key = _dec.input_hash(dec_obj)
+        key = input_hash(obj, dec_key)
+        fab = self.cached(key)
+        if fab is None:
+            fab = self._compute(obj, key, publish_results=key != obj.InputHash)
+        return fab
+
+    # -- FreeCAD hooks -----------------------------------------------------------------------
+    def onChanged(self, obj, prop: str) -> None:
+        if prop == "Cuts" and "CutsFile" in obj.PropertiesList:
+            obj.setEditorMode("CutsFile", 0 if obj.Cuts == "file" else READ_ONLY)
+
+    def onDocumentRestored(self, obj) -> None:
+        super().onDocumentRestored(obj)
+        self.drop_cache()
+        self.onChanged(obj, "Cuts")
+
+    def execute(self, obj) -> None:
+        run_reporting(obj, self._execute, _rename)
+
+    def _execute(self, obj) -> None:
+        dec_obj = upstream(obj)
+        key = input_hash(obj, dec_obj.InputHash)
+        if key == obj.InputHash and self._children_present(obj):
+            if not obj.Status.startswith("ok"):
+                obj.Status = ok_status(obj) + " (unchanged)"
+            return
+        self._compute(obj, key, publish_results=True)
+
+    def _children_present(self, obj) -> bool:
+        groups = {getattr(c, "TesseraKey", None): c for c in obj.Group}
+        parts = groups.get("parts")
+        return parts is not None and len(parts.Group) == obj.PartCount > 0
+
+    def _compute(self, obj, key: str, publish_results: bool):
+        from core.fabricate import fabricate
+
+        from freecad_workbench.features.feedback import install_console_logging
+
+        install_console_logging()
+        params = fabricate_params(obj)
+        dec_obj = upstream(obj)
+        dec = dec_obj.Proxy.core(dec_obj)
+        t0 = time.perf_counter()
+        with StageProgress(f"Tessera: fabricating {dec_obj.Label}") as progress:
+            fab = fabricate(dec, params, progress=progress)
+        obj.Runs = obj.Runs + 1
+        self._core = (key, fab)
+        if publish_results:
+            publish(obj, fab, time.perf_counter() - t0)
+            obj.InputHash = key
+            FreeCAD.Console.PrintMessage(f"Tessera: {obj.Label}: {obj.Status}\n")
+        return fab
+
+
+def ok_status(obj) -> str:
+    return (f"ok: {obj.ShellCount} shells + {obj.JunctionCount} junctions, "
+            f"{obj.ConnectorsJoined} of {obj.CutCount} cuts joined, {obj.BuildCount} "
+            f"build{'s' * (obj.BuildCount != 1)} ({100 * obj.Density:.1f}% dense)")
+
+
+# --------------------------------------------------------------------------- geometry
+
+
+def _brep_shape(text: str):
+    import Part
+
+    shape = Part.Shape()
+    shape.importBrepFromString(text)
+    return shape
+
+
+def cut_slab_brep(frame, half_width: float, depth: float, gap: float) -> str:
+    """BREP text of the slab a cut removes: ``2 half_width`` across the arm (frame x), from 2 mm
+    above the surface to 2 mm below ``depth`` (frame y is the outward normal), ``gap`` thick
+    along the arm (frame z), centred on the cut plane; built with cadquery."""
+    import cadquery as cq
+    from OCP.gp import gp_Trsf
+
+    box = cq.Solid.makeBox(2 * half_width, depth + 4.0, gap,
+                           pnt=cq.Vector(-half_width, -depth - 2.0, -gap / 2))
+    trsf = gp_Trsf()
+    trsf.SetValues(*[float(x) for x in frame[:3].ravel()])
+    buf = io.BytesIO()
+    box.moved(cq.Location(trsf)).exportBrep(buf)
+    return buf.getvalue().decode("utf-8")
+
+
+def connector_frames(fab) -> Dict[int, object]:
+    """The (4, 4) frame of the connector at each joined cut, by cut index (the engine's seat)."""
+    return {i: rec.connector_frame for i, rec in enumerate(fab.cuts)
+            if rec.connector == "joined" and rec.connector_frame is not None}
+
+
+def _matrix(transform):
+    import numpy as np
+
+    values = [float(x) for x in np.asarray(transform, dtype=np.float64).reshape(16)]
+    return FreeCAD.Matrix(*values)
+
+
+# --------------------------------------------------------------------------- publishing
+
+
+def _group_spec(key: str, label: str, children, prefix: str):
+    def fill(group) -> None:
+        sync_children(group, children, prefix)
+
+    return (key, "App::DocumentObjectGroup", label, fill)
+
+
+def _shape_fill(text: str, info: dict, rgb, visible=None):
+    def fill(child) -> None:
+        child.Shape = _brep_shape(text)
+        set_info(child, **info)
+        set_color(child, rgb, visible)
+
+    return fill
+
+
+def report_of(fab) -> dict:
+    """The fabrication report (``report.json`` of an export, without files and previews) plus
+    the parts list (``parts.json``)."""
+    from core.fabfiles import fabrication_report, part_rows
+
+    report = fabrication_report(fab)
+    report["part_rows"] = part_rows(fab)
+    return report
+
+
+def publish(obj, fab, seconds: float) -> None:
+    """Write a fabrication's parts, cut planes, connectors and builds (children) and results
+    (properties) into ``obj``."""
+    import numpy as np
+
+    from core.cuts import CUT_GAP
+    from core.connectors import connector_breps
+
+    prefix = obj.Name
+    dec = fab.decomposition
+    kind_color = {"shell": SHELL_COLOR, "junction": SKELETON_COLOR}
+
+    parts = [(p.name, "Mesh::Feature", p.name,
+              _then_color(mesh_fill(p, PartKind=kind, PartLabel=label), kind_color[kind]))
+             for p, label, kind in zip(fab.parts, fab.labels, fab.kinds)]
+
+    half_width, depth = fab.cut_half_width, dec.params.depth
+    cuts = []
+    for i, rec in enumerate(fab.cuts):
+        if not rec.plane.enabled:
+            continue
+        text = cut_slab_brep(rec.plane.frame(), half_width, depth, CUT_GAP)
+        info = {"CutIndex": int(i), "Cells": f"{rec.plane.cells[0]}-{rec.plane.cells[1]}",
+                "Outcome": rec.connector or "cut", "Parts": " ".join(rec.parts or ())}
+        cuts.append((f"cut_{i:03d}", "Part::Feature", f"cut_{i:03d}",
+                     _shape_fill(text, info, CUT_COLOR)))
+
+    connectors = []
+    for i, frame in sorted(connector_frames(fab).items()):
+        rec = fab.cuts[i]
+        for name, text in connector_breps(fab.params.connector, frame).items():
+            clean = name.replace(":", "_")
+            info = {"CutIndex": int(i), "Solid": name, "Parts": " ".join(rec.parts)}
+            rgb = HARDWARE_COLOR if name.startswith("hardware") else CONNECTOR_COLOR
+            connectors.append((f"cut_{i:03d}_{clean}", "Part::Feature",
+                               f"connector_{i:03d}_{clean}",
+                               _shape_fill(text, info, rgb,
+                                           visible=False if name.startswith("cut_") else None)))
+
+    bx, by, bz = fab.params.build_volume
+    model_x = float(np.max(dec.layout.vertices[:, 0]))
+    gap = mm(obj.BuildOffset)
+    builds = []
+    for k, build in enumerate(fab.packing.builds):
+        shift = np.eye(4)
+        shift[0, 3] = model_x + gap + k * (bx + gap)
+        copies = []
+        for index, transform in build.placements:
+            part = fab.parts[index]
+            placement = FreeCAD.Placement(_matrix(shift @ np.asarray(transform)))
+            copies.append((part.name, "Mesh::Feature", f"b{k + 1}_{part.name}",
+                           _placed_fill(part, placement, kind_color[fab.kinds[index]])))
+        builds.append(_group_spec(f"build_{k + 1}", f"build_{k + 1}", copies,
+                                  f"{prefix}_b{k + 1}"))
+
+    groups = [
+        _group_spec("parts", "Parts", parts, f"{prefix}_p"),
+        _group_spec("cuts", "CutPlanes", cuts, f"{prefix}_c"),
+        _group_spec("connectors", "Connectors", connectors, f"{prefix}_k"),
+        _group_spec("builds", "Builds", builds, f"{prefix}_b"),
+    ]
+    sync_children(obj, groups, prefix)
+
+    report = report_of(fab)
+    total = float(sum(p.volume for p in fab.parts))
+    n_builds = len(fab.packing.builds)
+    obj.PartCount = len(fab.parts)
+    obj.ShellCount = fab.kinds.count("shell")
+    obj.JunctionCount = fab.kinds.count("junction")
+    obj.CutCount = sum(1 for rec in fab.cuts if rec.plane.enabled)
+    obj.ConnectorsJoined = report["connectors_joined"]
+    obj.BuildCount = n_builds
+    obj.Density = total / (n_builds * bx * by * bz) if n_builds else 0.0
+    obj.BuildDensities = [float(b.density) for b in fab.packing.builds]
+    obj.Report = json.dumps(report, default=float)
+    obj.Seconds = float(seconds)
+    obj.Status = ok_status(obj) + f", in {seconds:.1f} s"
+
+
+def _then_color(fill, rgb):
+    def run(child) -> None:
+        fill(child)
+        set_color(child, rgb)
+
+    return run
+
+
+def _placed_fill(part, placement, rgb):
+    fill = mesh_fill(part)
+
+    def run(child) -> None:
+        fill(child)
+        child.Placement = placement
+        set_color(child, rgb)
+
+    return run
+
+
+def export(obj, folder: str) -> dict:
+    """Write the fabrication as ``tessera fabricate`` does (parts/*.stl, builds/*.3mf,
+    parts.csv, parts.json, assembly.md, cuts.json, report.json, previews) into ``folder``;
+    returns the report. Computes the fabrication first when it is not cached (after reopening
+    a document, or when the inputs changed since the last recompute)."""
+    from core.fabfiles import write_fabrication
+
+    fab = obj.Proxy.core(obj)
+    return write_fabrication(fab, folder)
+
+
+def is_fabrication(obj) -> bool:
+    return proxy_of(obj, TYPE) is not None
+
+
+__all__ = ["TYPE", "Fabrication", "PROPERTIES", "CUT_MODES", "fabricate_params", "export",
+           "is_fabrication", "report_of", "connector_frames", "cut_slab_brep"]

@@ -1,0 +1,538 @@
+"""The Decomposition and Fabrication features in FreeCAD: build, recompute the chain, save, reopen.
+
+As in ``test_freecad_tessellation.py``, FreeCAD runs only in subprocesses with ``HOME`` in a
+temporary folder:
+
+- the build step (this venv's Python with ``import_freecad()``) grows 12 cells on the built-in
+  vase, decomposes and fabricates them, checks what the features made (closed part meshes, valid
+  cut and connector solids, connectors seated in their parts, builds inside their volumes),
+  changes the decomposition's ``Shell`` (the chain recomputes, the volumes change), checks that
+  touching the tessellation reaches both features without rerunning the engine, and saves;
+- the reopen step runs in ``freecadcmd`` (the addon linked into its Mod folder, ``TESSERA_VENV``
+  set): identical part volumes without any engine run, an export that computes the fabrication
+  again and matches the document, and a failing parameter that gives exactly one line in the
+  Report view and leaves the parts alone.
+
+Each subprocess writes a JSON result; the assertions are made here.
+"""
+
+from __future__ import annotations
+
+import ast
+import json
+import sys
+from pathlib import Path
+
+import pytest
+
+from test_freecad_addon import ROOT, _isolated_env, _run, _skip_unless, _tessera_errors
+from test_freecad_tessellation import VENV, _env, _linked_home, _result
+
+from freecad_workbench.freecad_import import find_freecad_lib
+
+BUILD_VOLUME = (120.0, 120.0, 60.0)  # small enough for more than one build
+
+COMMON = r"""
+import json, sys, traceback
+import numpy as np
+
+def mesh_state(obj):
+    m = obj.Mesh
+    return {"name": obj.PartName, "label": obj.Label, "type": obj.TypeId,
+            "solid": bool(m.isSolid()), "nonmanifold": bool(m.hasNonManifolds()),
+            "facets": m.CountFacets, "volume": m.Volume, "part_volume": obj.PartVolume}
+
+def children(group):
+    return {getattr(c, "TesseraKey", c.Name): c for c in group.Group}
+
+def dec_state(dec):
+    return {"status": dec.Status, "runs": dec.Runs, "shells": dec.ShellCount,
+            "skeletons": dec.SkeletonCount, "total": float(dec.TotalVolume),
+            "shell_volume": float(dec.ShellVolume), "skeleton_volume": float(dec.SkeletonVolume),
+            "skin": float(dec.SolidSkinVolume), "report": json.loads(dec.Report or "{}"),
+            "parts": [mesh_state(c) for c in dec.Group], "state": list(dec.State)}
+
+def fab_state(fab, shapes=True):
+    groups = children(fab)
+    out = {"status": fab.Status, "runs": fab.Runs, "parts_count": fab.PartCount,
+           "shells": fab.ShellCount, "junctions": fab.JunctionCount, "builds": fab.BuildCount,
+           "cut_count": fab.CutCount, "joined": fab.ConnectorsJoined, "density": fab.Density,
+           "report": json.loads(fab.Report or "{}"), "groups": sorted(groups),
+           "parts": [mesh_state(c) for c in groups["parts"].Group], "state": list(fab.State)}
+    if shapes:
+        out["cuts"] = [{"valid": c.Shape.isValid(), "volume": c.Shape.Volume,
+                        "type": c.Shape.ShapeType, "outcome": c.Outcome}
+                       for c in groups["cuts"].Group]
+        out["connectors"] = [{"valid": c.Shape.isValid(), "volume": c.Shape.Volume,
+                              "solid": c.Solid, "cut": c.CutIndex, "parts": c.Parts,
+                              "visible": c.Visibility} for c in groups["connectors"].Group]
+    return out
+"""
+
+BUILD_SCRIPT = COMMON + r"""
+ROOT, FCSTD, RESULT = sys.argv[1:4]
+BUILD_VOLUME = tuple(json.loads(sys.argv[4]))
+sys.path.insert(0, ROOT)
+out = {}
+try:
+    from freecad_workbench.freecad_import import import_freecad
+    App = import_freecad()
+    import Mesh, Part
+    import manifold3d as m3d
+    from core.errors import ParameterError
+    from core.models import default_model
+    from freecad_workbench import api
+    from freecad_workbench.features.meshconv import freecad_mesh
+
+    def manifold(points, facets):
+        return m3d.Manifold(m3d.Mesh(
+            vert_properties=np.array([(p.x, p.y, p.z) for p in points], dtype=np.float32),
+            tri_verts=np.array(facets, dtype=np.uint32)))
+
+    doc = App.newDocument("Fab")
+    tess = api.make_tessellation(doc, freecad_mesh(*default_model()), cells=12, backend="numpy")
+    n_objects = len(doc.Objects)
+    try:
+        api.make_decomposition(tess, border=-1.0)
+    except ParameterError as exc:
+        out["bad_border"] = str(exc)
+    try:
+        api.make_decomposition(doc.Objects[0])
+    except ParameterError as exc:
+        out["not_a_tessellation"] = str(exc)
+    dec = api.make_decomposition(tess)
+    try:
+        api.make_fabrication(dec, connector="glue")
+    except ParameterError as exc:
+        out["bad_connector"] = str(exc)
+    out["objects_added_by_bad_calls"] = len(doc.Objects) - n_objects - 1
+    fab = api.make_fabrication(dec, build_volume=BUILD_VOLUME, cuts="all", connector="bolt:M3",
+                               spacing=3.0, labels=True)
+    out["first_recompute"] = doc.recompute()
+    out["tess_status"] = tess.Status
+    out["dec"] = dec_state(dec)
+    out["fab"] = fab_state(fab)
+    out["touched_after"] = [o.Name for o in doc.Objects if "Touched" in o.State]
+    out["second_recompute"] = doc.recompute()
+
+    # every connector's own solids sit in its parts: (add - cut) inside, the holes outside
+    groups = children(fab)
+    parts = {c.PartName: c for c in groups["parts"].Group}
+    by_cut = {}
+    for c in groups["connectors"].Group:
+        by_cut.setdefault(c.CutIndex, {})[c.Solid] = c
+    seats = []
+    for index, solids in sorted(by_cut.items())[:2]:
+        name_a, name_b = solids["add_a"].Parts.split()
+        for side, name in (("a", name_a), ("b", name_b)):
+            part = manifold(*parts[name].Mesh.Topology)
+            add = manifold(*solids["add_" + side].Shape.tessellate(0.01))
+            hole = manifold(*solids["cut_" + side].Shape.tessellate(0.01))
+            keep = add - hole
+            seats.append({"cut": index, "side": side,
+                          "inside": (keep ^ part).volume() / keep.volume(),
+                          "hole_overlap": (hole ^ part).volume()})
+    out["seats"] = seats
+
+    # placed copies: every part once, inside its build volume (shifted along x)
+    bx, by, bz = BUILD_VOLUME
+    builds = []
+    for build in groups["builds"].Group:
+        pts = np.vstack([np.array([(p.x, p.y, p.z) for p in c.Mesh.Topology[0]])
+                         for c in build.Group])
+        builds.append({"label": build.Label, "copies": sorted(c.PartName for c in build.Group),
+                       "lo": pts.min(axis=0).tolist(), "hi": pts.max(axis=0).tolist(),
+                       "copy_volumes": {c.PartName: c.Mesh.Volume for c in build.Group}})
+    out["builds"] = builds
+
+    # the tessellation touched: the chain recomputes, nothing changed, so no engine run
+    tess.touch()
+    out["touch_recompute"] = doc.recompute()
+    out["runs_after_touch"] = [tess.GrowthRuns, dec.Runs, fab.Runs]
+
+    # an upstream parameter: decomposition and fabrication run again, the volumes change
+    dec.Shell = 1.2
+    out["dec_touched_by_shell"] = "Touched" in dec.State
+    out["shell_recompute"] = doc.recompute()
+    out["dec2"] = dec_state(dec)
+    out["fab2"] = fab_state(fab, shapes=False)
+    out["growth_runs"] = tess.GrowthRuns
+    out["second_recompute2"] = doc.recompute()
+    doc.saveAs(FCSTD)
+except Exception:
+    out["error"] = traceback.format_exc()
+with open(RESULT, "w") as fh:
+    json.dump(out, fh)
+"""
+
+REOPEN_SCRIPT = COMMON + r"""
+import os
+FCSTD, RESULT, EXPORT = (os.environ[k] for k in
+                         ("TESSERA_TEST_FCSTD", "TESSERA_TEST_RESULT", "TESSERA_TEST_EXPORT"))
+out = {}
+try:
+    import FreeCAD as App
+    doc = App.openDocument(FCSTD)
+    dec, fab = doc.getObject("Decomposition"), doc.getObject("Fabrication")
+    out["proxies"] = [type(o.Proxy).__module__ + "." + type(o.Proxy).__name__ for o in (dec, fab)]
+    out["dec"] = dec_state(dec)
+    out["fab"] = fab_state(fab)
+    out["recompute"] = doc.recompute()
+    out["runs_after_recompute"] = [dec.Runs, fab.Runs]
+
+    from freecad_workbench import api
+    report = api.export_fabrication(fab, EXPORT)
+    out["export"] = {"parts": report["parts"], "shells": report["shells"],
+                     "junctions": report["junctions"], "builds": len(report["builds"])}
+    rows = json.load(open(os.path.join(EXPORT, "parts.json")))
+    out["export_volumes"] = {r["name"]: r["volume_mm3"] for r in rows}
+    out["export_files"] = sorted(os.listdir(EXPORT))
+    out["export_stls"] = len(os.listdir(os.path.join(EXPORT, "parts")))
+    out["runs_after_export"] = [dec.Runs, fab.Runs]
+    out["fab_after_export"] = fab_state(fab, shapes=False)
+
+    print("TESSERA-ERROR-CHECK-BEGIN", flush=True)
+    dec.Clearance = 2.0
+    doc.recompute()
+    print("TESSERA-ERROR-CHECK-END", flush=True)
+    out["error_dec"] = dec_state(dec)
+    out["error_fab_status"] = fab.Status
+    dec.Clearance = 0.4
+    doc.recompute()
+    out["back"] = {"dec_status": dec.Status, "fab_status": fab.Status,
+                   "runs": [dec.Runs, fab.Runs]}
+except Exception:
+    out["error"] = traceback.format_exc()
+with open(RESULT, "w") as fh:
+    json.dump(out, fh)
+"""
+
+
+@pytest.fixture(scope="module")
+def built(tmp_path_factory):
+    """The build step's results and its saved document."""
+    if find_freecad_lib() is None:
+        pytest.skip("FreeCAD's Python modules are not installed (Debian: apt-get install "
+                    "freecad-python3), or set FREECAD_LIB")
+    for module in ("manifold3d", "cadquery", "pyamg"):
+        pytest.importorskip(module, reason=f"fabrication needs {module}")
+    work = tmp_path_factory.mktemp("fc_fab")
+    (work / "home").mkdir()
+    script = work / "build.py"
+    script.write_text(BUILD_SCRIPT)
+    fcstd, result = work / "fab.FCStd", work / "build.json"
+    run = _run([sys.executable, str(script), str(ROOT), str(fcstd), str(result),
+                json.dumps(BUILD_VOLUME)], _env(work / "home"), work, timeout=400)
+    data = _result(result, run)
+    assert run.returncode == 0, run.stdout
+    return data, fcstd
+
+
+def _check_parts(parts: list, what: str) -> None:
+    assert parts, f"{what}: no parts"
+    for p in parts:
+        assert p["type"] == "Mesh::Feature"
+        assert p["solid"] and not p["nonmanifold"], f"{what}: {p['name']} is not a closed solid"
+        assert p["volume"] > 0
+        assert abs(p["volume"] - p["part_volume"]) <= 1e-3 * p["part_volume"] + 1e-3, \
+            f"{what}: {p['name']}: mesh volume {p['volume']} != engine volume {p['part_volume']}"
+    assert len({p["name"] for p in parts}) == len(parts)
+
+
+def test_static_commands_and_choices():
+    from core.fabricate import FabricateParams
+    from core.parts import DecomposeParams
+
+    tree = ast.parse((ROOT / "freecad_workbench" / "gui" / "commands.py").read_text())
+    values = {t.id: node.value for node in tree.body if isinstance(node, (ast.Assign, ast.AnnAssign))
+              for t in ([node.target] if isinstance(node, ast.AnnAssign) else node.targets)
+              if isinstance(t, ast.Name)}
+    commands = {k.value for k in values["COMMANDS"].keys}
+    toolbar = ast.literal_eval(values["TOOLBAR"])
+    for name in ("Tessera_Decompose", "Tessera_Fabricate", "Tessera_ExportParts"):
+        assert name in commands and name in toolbar and name in ast.literal_eval(values["MENU"])
+    # the features' defaults are the engine's
+    feat = (ROOT / "freecad_workbench" / "features" / "decomposition.py").read_text()
+    d = DecomposeParams()
+    for prop, value in (("Border", d.border), ("Shell", d.shell), ("Rise", d.rise),
+                        ("Inlay", d.inlay), ("Clearance", d.clearance), ("Steps", d.steps)):
+        assert f'"{prop}", GROUP' in feat and f"{value}" in feat
+    f = FabricateParams()
+    fab = (ROOT / "freecad_workbench" / "features" / "fabrication.py").read_text()
+    assert "FreeCAD.Vector({}, {}, {})".format(*f.build_volume) in fab
+    assert f"{f.spacing}" in fab and f'"{f.connector}")' in fab
+
+
+def test_decompose_and_fabricate_headless(built):
+    data, _ = built
+    assert data["bad_border"].startswith("border must be > 0 mm"), data["bad_border"]
+    assert "not a Tessera tessellation" in data["not_a_tessellation"]
+    assert "glue" in data["bad_connector"]
+    assert data["objects_added_by_bad_calls"] == 0, "a refused make_* call left an object"
+
+    assert data["first_recompute"] >= 3 and data["tess_status"].startswith("ok: 12 cells")
+    dec, fab = data["dec"], data["fab"]
+    assert dec["status"].startswith("ok: 12 shells"), dec["status"]
+    assert dec["runs"] == 1 and fab["runs"] == 1
+    _check_parts(dec["parts"], "decomposition")
+    assert len(dec["parts"]) == dec["shells"] + dec["skeletons"] == 12 + dec["skeletons"]
+    assert sorted(p["name"] for p in dec["parts"] if p["name"].startswith("shell_")) == \
+        [f"shell_{k:03d}" for k in range(12)]
+    volumes = dec["report"]["volumes_mm3"]
+    assert dec["total"] == pytest.approx(volumes["total"]) and dec["total"] > 0
+    assert dec["total"] == pytest.approx(dec["shell_volume"] + dec["skeleton_volume"])
+    assert dec["shell_volume"] == pytest.approx(sum(p["part_volume"] for p in dec["parts"]
+                                                    if p["name"].startswith("shell_")))
+    assert dec["skin"] == pytest.approx(volumes["solid_skin"]) and dec["skin"] > 0
+
+    assert fab["status"].startswith("ok: "), fab["status"]
+    assert fab["groups"] == ["builds", "connectors", "cuts", "parts"]
+    _check_parts(fab["parts"], "fabrication")
+    assert fab["shells"] == dec["shells"] == 12 and fab["junctions"] >= 1
+    assert len(fab["parts"]) == fab["parts_count"] == fab["shells"] + fab["junctions"]
+    assert fab["report"]["parts"] == fab["parts_count"]
+    labels = {p["name"] for p in fab["parts"]}
+    assert labels == {p["label"] for p in fab["parts"]}, "part objects are labelled by name"
+    assert {f"shell_{k}" for k in range(1, 13)} <= labels
+
+    assert len(fab["cuts"]) == fab["cut_count"] > 0
+    for cut in fab["cuts"]:
+        assert cut["valid"] and cut["volume"] > 0 and cut["type"] == "Solid", cut
+    assert fab["joined"] >= 1, [c["outcome"] for c in fab["cuts"]]
+    solids = {"add_a", "cut_a", "add_b", "cut_b", "hardware:bolt", "hardware:nut"}
+    assert len(fab["connectors"]) == fab["joined"] * len(solids)
+    for c in fab["connectors"]:
+        assert c["valid"] and c["volume"] > 0, c
+        assert c["solid"] in solids and c["visible"] == (not c["solid"].startswith("cut_"))
+    for seat in data["seats"]:  # the connector solids where the engine joined them
+        assert seat["inside"] > 0.995 and seat["hole_overlap"] < 0.5, seat
+
+    assert fab["builds"] == len(data["builds"]) >= 2 and 0 < fab["density"] < 1
+    copies = sorted(n for b in data["builds"] for n in b["copies"])
+    assert copies == sorted(labels), "every part is packed exactly once"
+    part_volume = {p["name"]: p["volume"] for p in fab["parts"]}
+    bx, by, bz = BUILD_VOLUME
+    spans = []
+    for b in data["builds"]:
+        lo, hi = b["lo"], b["hi"]
+        spans.append((lo[0], hi[0]))
+        assert hi[0] - lo[0] <= bx + 0.01 and -0.01 <= lo[1] and hi[1] <= by + 0.01
+        assert -0.01 <= lo[2] and hi[2] <= bz + 0.01, b
+        for name, volume in b["copy_volumes"].items():
+            assert volume == pytest.approx(part_volume[name], rel=1e-6)
+    assert all(a[1] < b[0] for a, b in zip(spans, spans[1:])), f"builds side by side: {spans}"
+
+    assert not data["touched_after"], data["touched_after"]
+    assert data["second_recompute"] == 0, "a recompute with nothing changed must do nothing"
+
+
+def test_upstream_changes_recompute_the_chain(built):
+    data, _ = built
+    # touching the tessellation reaches both features, which see that nothing changed
+    assert data["touch_recompute"] >= 3
+    assert data["runs_after_touch"] == [1, 1, 1]
+    assert data["dec_touched_by_shell"]
+    assert data["shell_recompute"] >= 2
+    dec, dec2, fab2 = data["dec"], data["dec2"], data["fab2"]
+    assert dec2["runs"] == 2 and fab2["runs"] == 2 and data["growth_runs"] == 1
+    assert dec2["status"].startswith("ok: 12 shells"), dec2["status"]
+    assert fab2["status"].startswith("ok: "), fab2["status"]
+    assert dec2["report"]["parameters"]["shell"] == pytest.approx(1.2)
+    assert dec2["shell_volume"] > 1.1 * dec["shell_volume"]
+    assert dec2["skin"] > 1.1 * dec["skin"]
+    _check_parts(dec2["parts"], "decomposition after Shell = 1.2")
+    _check_parts(fab2["parts"], "fabrication after Shell = 1.2")
+    old = {p["name"]: p["volume"] for p in data["fab"]["parts"]}
+    new = {p["name"]: p["volume"] for p in fab2["parts"]}
+    assert new["shell_1"] != pytest.approx(old["shell_1"], rel=1e-3)
+    assert len(fab2["parts"]) == fab2["parts_count"] == fab2["shells"] + fab2["junctions"]
+    assert data["second_recompute2"] == 0
+
+
+def test_reopen_in_fresh_freecadcmd_keeps_the_parts(built, tmp_path: Path):
+    freecadcmd = _skip_unless("freecadcmd")
+    data, fcstd = built
+    home = _linked_home(tmp_path)
+    script, result, export = tmp_path / "reopen.py", tmp_path / "reopen.json", tmp_path / "out"
+    script.write_text(REOPEN_SCRIPT)
+    env = _isolated_env(home, TESSERA_VENV=str(VENV), TESSERA_TEST_FCSTD=str(fcstd),
+                        TESSERA_TEST_RESULT=str(result), TESSERA_TEST_EXPORT=str(export))
+    run = _run([freecadcmd, str(script)], env, tmp_path, timeout=300)
+    out = _result(result, run)
+    assert run.returncode == 0, run.stdout
+    assert out["proxies"] == ["freecad_workbench.features.decomposition.Decomposition",
+                              "freecad_workbench.features.fabrication.Fabrication"]
+
+    saved_dec, saved_fab = data["dec2"], data["fab2"]
+    dec, fab = out["dec"], out["fab"]
+    assert [(p["name"], p["volume"]) for p in dec["parts"]] == \
+        [(p["name"], p["volume"]) for p in saved_dec["parts"]]
+    assert [(p["name"], p["volume"]) for p in fab["parts"]] == \
+        [(p["name"], p["volume"]) for p in saved_fab["parts"]]
+    assert dec["total"] == saved_dec["total"] and dec["status"] == saved_dec["status"]
+    assert fab["status"] == saved_fab["status"] and fab["builds"] == saved_fab["builds"]
+    for item in fab["cuts"] + fab["connectors"]:
+        assert item["valid"] and item["volume"] > 0
+    assert out["recompute"] == 0 and out["runs_after_recompute"] == [2, 2], \
+        "opening a document must not run the engine"
+
+    # the export computes the fabrication again (no cache after reopening) and matches
+    assert out["runs_after_export"] == [3, 3]
+    assert out["export"] == {"parts": fab["parts_count"], "shells": fab["shells"],
+                             "junctions": fab["junctions"], "builds": fab["builds"]}
+    for name in ("parts", "builds", "parts.csv", "parts.json", "assembly.md", "cuts.json",
+                 "report.json"):
+        assert name in out["export_files"], out["export_files"]
+    assert out["export_stls"] == fab["parts_count"]
+    stored = {p["name"]: p["part_volume"] for p in fab["parts"]}
+    assert set(out["export_volumes"]) == set(stored)
+    for name, volume in out["export_volumes"].items():
+        assert volume == pytest.approx(stored[name], abs=2e-3), name
+    assert [p["volume"] for p in out["fab_after_export"]["parts"]] == \
+        [p["volume"] for p in fab["parts"]]
+
+    # an engine error: Status, exactly one line in the Report view, the parts kept
+    err = out["error_dec"]
+    assert err["status"].startswith("error: Inlay 1.5 mm must exceed Clearance 2"), err["status"]
+    assert [p["volume"] for p in err["parts"]] == [p["volume"] for p in dec["parts"]]
+    assert out["error_fab_status"].startswith("error: Decomposition failed")
+    window = run.stdout.split("TESSERA-ERROR-CHECK-BEGIN", 1)[1].split("TESSERA-ERROR-CHECK-END")[0]
+    lines = [line for line in window.splitlines() if "Tessera" in line or "rror" in line]
+    errors = [line for line in lines if line.startswith("Tessera: Decomposition: Inlay 1.5")]
+    assert len(errors) == 1, window
+    back = out["back"]  # the stored parameters again: no engine run, ok again
+    assert back["runs"] == [3, 3]
+    assert back["dec_status"].startswith("ok: 12 shells") and back["fab_status"].startswith("ok:")
+    assert "Traceback" not in run.stdout, run.stdout
+    assert not _tessera_errors(run.stdout), run.stdout
+
+
+# --------------------------------------------------------------------------- GUI
+
+
+GUI_MACRO = r"""
+import json, os, threading, traceback
+import FreeCAD, FreeCADGui
+from PySide import QtCore, QtGui
+
+result = {}
+
+
+def save():
+    with open(RESULT_PATH, "w") as fh:
+        json.dump(result, fh)
+
+
+def watchdog():
+    result["error"] = "watchdog: macro still running after %d s" % WATCHDOG_S
+    save()
+    os._exit(3)
+
+
+guard = threading.Timer(WATCHDOG_S, watchdog)
+guard.daemon = True
+guard.start()
+
+
+def close_dialogs():  # e.g. "save changes?" on closing: never block the run
+    box = QtGui.QApplication.activeModalWidget()
+    if box is not None:
+        box.reject()
+
+
+closer = QtCore.QTimer(FreeCADGui.getMainWindow())
+closer.timeout.connect(close_dialogs)
+closer.start(200)
+
+
+def active(name):
+    cmd = FreeCADGui.Command.get(name) if hasattr(FreeCADGui, "Command") else None
+    return bool(cmd.isActive()) if cmd is not None else None
+
+
+def run():
+    try:
+        FreeCADGui.activateWorkbench("TesseraWorkbench")
+        from core.models import default_model
+        from freecad_workbench import api
+        from freecad_workbench.features.meshconv import freecad_mesh
+
+        doc = FreeCAD.newDocument("GuiFab")
+        tess = api.make_tessellation(doc, freecad_mesh(*default_model()), cells=12,
+                                     backend="numpy")
+        doc.recompute()
+        FreeCADGui.Selection.clearSelection()
+        result["decompose_active_without_selection"] = active("Tessera_Decompose")
+        FreeCADGui.Selection.addSelection(tess)
+        result["decompose_active"] = active("Tessera_Decompose")
+        result["fabricate_active_on_tessellation"] = active("Tessera_Fabricate")
+        FreeCADGui.runCommand("Tessera_Decompose")
+        [dec] = api.find_decompositions(doc)
+        result["dec_status"] = dec.Status
+        result["dec_children"] = len(dec.Group)
+        result["selected"] = [o.Name for o in FreeCADGui.Selection.getSelection()]
+        result["fabricate_active"] = active("Tessera_Fabricate")
+        FreeCADGui.runCommand("Tessera_Fabricate")
+        [fab] = api.find_fabrications(doc)
+        result["fab_status"] = fab.Status
+        result["fab_parts"] = fab.PartCount
+        result["dec_children_visible"] = [c.ViewObject.Visibility for c in dec.Group]
+        result["tess_visible"] = tess.ViewObject.Visibility
+        parts = [g for g in fab.Group if g.TesseraKey == "parts"][0]
+        result["part_colours"] = sorted({tuple(round(x, 2) for x in c.ViewObject.ShapeColor[:3])
+                                         for c in parts.Group})
+        result["undo"] = list(doc.UndoNames)
+        QtGui.QFileDialog.getExistingDirectory = staticmethod(lambda *a, **k: EXPORT_DIR)
+        result["export_active"] = active("Tessera_ExportParts")
+        FreeCADGui.runCommand("Tessera_ExportParts")
+        result["export_files"] = sorted(os.listdir(EXPORT_DIR)) if os.path.isdir(EXPORT_DIR) else []
+        view = FreeCADGui.ActiveDocument.ActiveView
+        view.viewIsometric()
+        view.fitAll()
+        FreeCADGui.updateGui()
+        view.saveImage(IMAGE_PATH, 800, 600, "White")
+        result["image"] = os.path.isfile(IMAGE_PATH)
+    except Exception:
+        result["error"] = traceback.format_exc()
+    finally:
+        save()
+        for name in list(FreeCAD.listDocuments()):
+            FreeCAD.closeDocument(name)
+        QtCore.QTimer.singleShot(0, FreeCADGui.getMainWindow().close)
+
+
+QtCore.QTimer.singleShot(0, run)
+"""
+
+
+def test_gui_commands_decompose_fabricate_export(tmp_path: Path):
+    if find_freecad_lib() is None:
+        pytest.skip("FreeCAD's Python modules are not installed")
+    freecad = _skip_unless("freecad")
+    xvfb_run = _skip_unless("xvfb-run")
+    home = _linked_home(tmp_path)
+    result_path, image, export = tmp_path / "gui.json", tmp_path / "fabrication.png", tmp_path / "out"
+    macro = tmp_path / "tessera_gui_fabricate.py"
+    macro.write_text(f"RESULT_PATH = {str(result_path)!r}\nIMAGE_PATH = {str(image)!r}\n"
+                     f"EXPORT_DIR = {str(export)!r}\nWATCHDOG_S = 240\n" + GUI_MACRO)
+    run = _run([xvfb_run, "-a", "-s", "-screen 0 1280x1024x24", freecad, str(macro)],
+               _isolated_env(home, TESSERA_VENV=str(VENV)), tmp_path, timeout=300)
+    result = _result(result_path, run)
+    assert run.returncode == 0, f"FreeCAD exited with {run.returncode}:\n{run.stdout}"
+    assert result["decompose_active_without_selection"] is not True
+    assert result["decompose_active"] is not False
+    assert result["fabricate_active_on_tessellation"] is not True
+    assert result["dec_status"].startswith("ok: 12 shells"), result["dec_status"]
+    assert result["dec_children"] >= 13
+    assert result["fabricate_active"] is not False
+    assert result["fab_status"].startswith("ok: "), result["fab_status"]
+    assert result["fab_parts"] > 12
+    assert not any(result["dec_children_visible"]) and result["tess_visible"] is False
+    assert len(result["part_colours"]) == 2, "shells and junctions in their own colours"
+    assert "Tessera Decompose" in result["undo"] and "Tessera Fabricate" in result["undo"]
+    for name in ("parts", "builds", "parts.csv", "report.json", "assembly.md"):
+        assert name in result["export_files"], result["export_files"]
+    assert result["image"]
+    assert not _tessera_errors(run.stdout), run.stdout
+    assert not [line for line in run.stdout.splitlines()
+                if line.startswith("Tessera: ") and "failed" in line], run.stdout
