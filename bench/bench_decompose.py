@@ -2,7 +2,7 @@
 voxel-placed cells, default MJF PA12 parameters; seconds per stage (tessellation not counted)
 and whether every part came out a closed solid. Goal: <= 10 s for 200 cells on this CPU.
 
-    python -m bench.bench_decompose [--size 150] [--cells 50 200] [--backend auto] [--write]
+    python -m bench.bench_decompose [--sizes 150 300] [--cells 50 200] [--backend auto] [--write]
 """
 
 from __future__ import annotations
@@ -56,32 +56,31 @@ def _machine() -> str:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--size", type=float, default=150.0)
+    ap.add_argument("--sizes", type=float, nargs="+", default=[150.0, 300.0])
     ap.add_argument("--cells", type=int, nargs="+", default=[50, 200])
     ap.add_argument("--backend", default="auto")
     ap.add_argument("--write", action="store_true", help=f"replace '{SECTION}' in BENCHMARKS.md")
     args = ap.parse_args(argv)
     log = lambda msg: print(msg, file=sys.stderr, flush=True)  # noqa: E731
     backend = get_backend(args.backend)
-    ctx = bunny_context(args.size)
-    rows = []
-    for cells in args.cells:
-        r = bench_case(ctx, cells, backend, log)
-        rows.append(r)
-        log(str(r))
-    lines = [SECTION, "", f"`python -m bench.bench_decompose --size {args.size:g} --cells {' '.join(map(str, args.cells))}"
-             f" --backend {args.backend}`, {dt.date.today()}, {_machine()}, backend {backend.name} [{backend.device}].",
-             f"Stanford bunny scaled to {args.size:g} mm ({len(ctx.vertices)} growth vertices), voxel cells, default "
-             "parameters (border 4, shell 1, 2 steps of 1 mm, inlay 1.5, clearance 0.4 mm). Tessellation not counted.", "",
-             "| cells | total s | retraction | layout | shells | skeleton | parts | goal <= 10 s |", "|---|---|---|---|---|---|---|---|"]
-    for r in rows:
-        if "error" in r:
-            lines.append(f"| {r['cells']} | refused after {r['seconds']:.1f} s: {r['error']} | | | | | | NOT met |")
-            continue
-        st = r["stages"]
-        lines.append(f"| {r['cells']} | {r['seconds']:.2f} | {st['retraction']:.2f} | {st['layout']:.2f} | "
-                     f"{st['shells']:.2f} | {st['skeleton']:.2f} | {r['parts']} | "
-                     f"{'met' if r['seconds'] <= GOAL_S else 'NOT met'} |")
+    lines = [SECTION, "", f"`python -m bench.bench_decompose --sizes {' '.join(f'{x:g}' for x in args.sizes)} --cells "
+             f"{' '.join(map(str, args.cells))} --backend {args.backend}`, {dt.date.today()}, {_machine()}, backend "
+             f"{backend.name} [{backend.device}].",
+             "Stanford bunny scaled to each size, voxel cells, default parameters (border 4, shell 1, 2 steps of 1 mm, "
+             f"inlay 1.5, clearance 0.4 mm). Tessellation not counted. Goal: <= {GOAL_S:g} s for 200 cells at 150 mm.", "",
+             "| size | cells | total s | retraction | layout | shells | skeleton | parts | side gap mm |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for size in args.sizes:
+        ctx = bunny_context(size)
+        for cells in args.cells:
+            r = bench_case(ctx, cells, backend, log)
+            log(str(r))
+            if "error" in r:
+                lines.append(f"| {size:g} | {cells} | refused after {r['seconds']:.1f} s: {r['error']} | | | | | | |")
+                continue
+            st = r["stages"]
+            lines.append(f"| {size:g} | {cells} | {r['seconds']:.2f} | {st['retraction']:.2f} | {st['layout']:.2f} | "
+                         f"{st['shells']:.2f} | {st['skeleton']:.2f} | {r['parts']} | {r['gap']:.3f} |")
     text = "\n".join(lines) + "\n"
     print(text)
     if args.write:
