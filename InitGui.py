@@ -31,6 +31,15 @@ class TesseraWorkbench(FreeCADGui.Workbench):
             import FreeCAD
 
             FreeCAD.Console.PrintWarning(f"Tessera: document observer not installed: {exc}\n")
+        # Edit > Preferences > Tessera, available before the workbench is first activated.
+        try:
+            from freecad_workbench.gui import preferences
+
+            preferences.register()
+        except Exception as exc:
+            import FreeCAD
+
+            FreeCAD.Console.PrintWarning(f"Tessera: preferences page not added: {exc}\n")
 
     def Initialize(self):
         """Register commands, toolbars and menus (runs on first activation)."""

@@ -29,8 +29,11 @@ LABEL_DEPTH = 0.3  # mm: MJF relief 0.3-0.4 mm; 0.3 leaves 0.7 mm of a 1 mm shel
 @dataclass(frozen=True)
 class FabricateParams:
     """build_volume : x, y, z mm (default HP 5200); cuts : 'all', 'fit' or a cuts file path;
-    connector : 'snap' (default: printed PA12 snap-fit), 'bolt:M3', 'pin', 'none' (core.connectors); spacing : mm between packed
-    parts; labels : deboss numbers on the inner surfaces; label_height : mm (>= 3)."""
+    connector : 'snap' (default: printed PA12 snap-fit), 'bolt:M3', 'pin', 'none' (core.connectors);
+    spacing : mm between packed parts; labels : deboss numbers on the inner surfaces;
+    label_height : mm (>= 3); adjust : cuts moved by hand, entries as in a cuts file
+    ({"cells": [a, b], "offset": mm, "tilt": degrees, "enabled": bool}), applied after ``cuts``
+    chose the arms."""
 
     build_volume: tuple[float, float, float] = HP5200
     cuts: str = "all"
@@ -38,6 +41,7 @@ class FabricateParams:
     spacing: float = 3.0
     labels: bool = True
     label_height: float = 4.0
+    adjust: tuple = ()
 
     def __post_init__(self) -> None:
         vol = tuple(float(v) for v in self.build_volume)
@@ -51,6 +55,9 @@ class FabricateParams:
         from .connectors import parse_connector
 
         parse_connector(self.connector)
+        for e in self.adjust:
+            if not isinstance(e, dict) or len(e.get("cells", ())) != 2:
+                raise ParameterError(f"a cut adjustment needs 'cells': [a, b] (and offset, tilt, enabled), got {e!r}")
 
 
 @dataclass
@@ -114,6 +121,8 @@ def fabricate(dec: Decomposition, params: FabricateParams | None = None,
             chosen = choose_cuts(arms, len(junction_points), params.cuts, np.asarray(params.build_volume),
                                  cuttable & ~failed, margin=2 * half_width + 2 * dp.depth)
             planes = [replace(p, enabled=bool(c)) for p, c in zip(base, chosen)]
+        if params.adjust:
+            planes = apply_cuts_file(tess, arms, planes, list(params.adjust))
         enabled = [replace(p, enabled=bool(p.enabled and ok)) for p, ok in zip(planes, cuttable)]
         pieces = split_skeleton(dec.skeleton, enabled, half_width, dp.depth)
         mans = [_manifold(q) for q in pieces]
@@ -129,7 +138,9 @@ def fabricate(dec: Decomposition, params: FabricateParams | None = None,
             rec.connector = (f"not cut: the arm is {arm.length:.1f} mm long, shorter than the {2 * half_width:.1f} mm "
                              "a cut and its connectors need")
         elif not p.enabled:
-            rec.connector = "not cut: " + ("switched off in the cuts file" if params.cuts not in ("all", "fit")
+            by_hand = params.cuts not in ("all", "fit") or any(
+                tuple(int(c) for c in e["cells"]) == tuple(p.cells) for e in params.adjust)
+            rec.connector = "not cut: " + ("switched off by hand (cuts file or adjustment)" if by_hand
                                            else "not needed to fit the build volume")
         elif side is None or side[0] < 0 or side[1] < 0 or side[0] == side[1]:
             rec.connector = "the cut did not separate two parts here (the arm is too wide or too curved)"

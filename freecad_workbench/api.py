@@ -357,7 +357,20 @@ def find_fabrications(doc=None) -> list:
     return [o for o in (doc.Objects if doc else []) if is_fabrication(o)]
 
 
-__all__ = ["make_tessellation", "apply_edits", "tessellation_editor", "is_tessellation",
+__all__ = ["adjust_cut", "make_tessellation", "apply_edits", "tessellation_editor", "is_tessellation",
            "find_tessellations", "make_decomposition", "is_decomposition", "decomposition",
            "find_decompositions", "make_fabrication", "is_fabrication", "fabrication",
            "export_fabrication", "find_fabrications"]
+
+
+def adjust_cut(fab_obj, cells, offset: float = 0.0, tilt: float = 0.0, enabled: bool = True) -> None:
+    """Move the cut across the arm between ``cells`` (two cell indices) by ``offset`` mm along it,
+    tilt it ``tilt`` degrees about the surface normal, or switch it off; the fabrication and its
+    parts recompute. The adjustment is kept in the ``CutAdjustments`` property."""
+    from freecad_workbench.features.fabrication import format_adjustment, parse_adjustment
+
+    line = format_adjustment(cells, offset, tilt, enabled)
+    key = parse_adjustment(line)["cells"]
+    lines = [x for x in fab_obj.CutAdjustments if x.strip() and parse_adjustment(x)["cells"] != key]
+    fab_obj.CutAdjustments = lines + [line]
+    fab_obj.Document.recompute()

@@ -90,6 +90,23 @@ def test_fit_cuts_make_parts_that_fit_a_small_printer(dec):
     assert len(fab.parts) < len(every.parts)
 
 
+def test_cuts_moved_and_switched_off_by_hand(dec, fab):
+    cut = [c for c in fab.cuts if c.plane.enabled]
+    moved, off = cut[0].plane, cut[1].plane
+    adjust = ({"cells": list(moved.cells), "offset": 2.0, "tilt": 10.0}, {"cells": list(off.cells), "enabled": False})
+    again = fabricate(dec, FabricateParams(build_volume=(200.0, 200.0, 120.0), connector="none", labels=False,
+                                           adjust=adjust))
+    by_cells = {tuple(c.plane.cells): c for c in again.cuts}
+    m = by_cells[tuple(moved.cells)].plane
+    shift = np.asarray(m.origin) - np.asarray(moved.origin)
+    assert 1.0 < np.linalg.norm(shift) < 3.0, "the cut moved about 2 mm along its arm"
+    assert abs(float(np.dot(m.normal, moved.normal))) < np.cos(np.radians(5)), "and turned"
+    assert not by_cells[tuple(off.cells)].plane.enabled
+    assert "by hand" in by_cells[tuple(off.cells)].connector
+    with pytest.raises(ParameterError, match="cells"):
+        FabricateParams(adjust=({"offset": 1.0},))
+
+
 def test_bad_parameters_are_refused():
     for bad in ({"build_volume": (0, 10, 10)}, {"spacing": -1}, {"connector": "glue"}, {"connector": "bolt:M7"},
                 {"label_height": 1.0}):

@@ -23,6 +23,7 @@ import json
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from test_freecad_addon import ROOT, _isolated_env, _run, _skip_unless, _tessera_errors
@@ -158,6 +159,25 @@ try:
     out["fab2"] = fab_state(fab, shapes=False)
     out["growth_runs"] = tess.GrowthRuns
     out["second_recompute2"] = doc.recompute()
+
+    # a cut moved and one switched off by hand (the property editor's CutAdjustments)
+    enabled = [c for c in json.loads(fab.Report)["cuts"] if c["enabled"]]
+    out["cut_before"] = enabled[0]
+    api.adjust_cut(fab, enabled[0]["cells"], offset=2.0)
+    api.adjust_cut(fab, enabled[1]["cells"], enabled=False)
+    out["adjustments"] = list(fab.CutAdjustments)
+    after = {tuple(c["cells"]): c for c in json.loads(fab.Report)["cuts"]}
+    out["cut_moved"] = after[tuple(enabled[0]["cells"])]
+    out["cut_off"] = after[tuple(enabled[1]["cells"])]
+    out["fab3_status"] = fab.Status
+    try:
+        fab.CutAdjustments = ["3-x 1"]
+        doc.recompute()
+        out["bad_adjustment_status"] = fab.Status
+    finally:
+        fab.CutAdjustments = out["adjustments"]
+        doc.recompute()
+    out["fab3"] = fab_state(fab, shapes=False)
     doc.saveAs(FCSTD)
 except Exception:
     out["error"] = traceback.format_exc()
@@ -349,6 +369,16 @@ def test_upstream_changes_recompute_the_chain(built):
     assert data["second_recompute2"] == 0
 
 
+def test_cuts_are_moved_and_switched_off_in_the_property_editor(built):
+    data, _ = built
+    assert data["fab3_status"].startswith("ok: "), data["fab3_status"]
+    moved = np.asarray(data["cut_moved"]["origin"]) - np.asarray(data["cut_before"]["origin"])
+    assert 1.0 < np.linalg.norm(moved) < 3.0
+    assert not data["cut_off"]["enabled"] and "by hand" in data["cut_off"]["connector"]
+    assert len(data["adjustments"]) == 2
+    assert "CutAdjustments" in data["bad_adjustment_status"], data["bad_adjustment_status"]
+
+
 def test_reopen_in_fresh_freecadcmd_keeps_the_parts(built, tmp_path: Path):
     freecadcmd = _skip_unless("freecadcmd")
     data, fcstd = built
@@ -363,7 +393,7 @@ def test_reopen_in_fresh_freecadcmd_keeps_the_parts(built, tmp_path: Path):
     assert out["proxies"] == ["freecad_workbench.features.decomposition.Decomposition",
                               "freecad_workbench.features.fabrication.Fabrication"]
 
-    saved_dec, saved_fab = data["dec2"], data["fab2"]
+    saved_dec, saved_fab = data["dec2"], data["fab3"]
     dec, fab = out["dec"], out["fab"]
     assert [(p["name"], p["volume"]) for p in dec["parts"]] == \
         [(p["name"], p["volume"]) for p in saved_dec["parts"]]
@@ -373,11 +403,12 @@ def test_reopen_in_fresh_freecadcmd_keeps_the_parts(built, tmp_path: Path):
     assert fab["status"] == saved_fab["status"] and fab["builds"] == saved_fab["builds"]
     for item in fab["cuts"] + fab["connectors"]:
         assert item["valid"] and item["volume"] > 0
-    assert out["recompute"] == 0 and out["runs_after_recompute"] == [2, 2], \
+    runs = [saved_dec["runs"], saved_fab["runs"]]
+    assert out["recompute"] == 0 and out["runs_after_recompute"] == runs, \
         "opening a document must not run the engine"
 
     # the export computes the fabrication again (no cache after reopening) and matches
-    assert out["runs_after_export"] == [3, 3]
+    assert all(a > b for a, b in zip(out["runs_after_export"], out["runs_after_recompute"]))
     assert out["export"] == {"parts": fab["parts_count"], "shells": fab["shells"],
                              "junctions": fab["junctions"], "builds": fab["builds"]}
     for name in ("parts", "builds", "parts.csv", "parts.json", "assembly.md", "cuts.json",
@@ -401,7 +432,7 @@ def test_reopen_in_fresh_freecadcmd_keeps_the_parts(built, tmp_path: Path):
     errors = [line for line in lines if line.startswith("Tessera: Decomposition: Inlay 1.5")]
     assert len(errors) == 1, window
     back = out["back"]  # the stored parameters again: no engine run, ok again
-    assert back["runs"] == [3, 3]
+    assert back["runs"] == out["runs_after_export"], "the stored parameters again: no engine run"
     assert back["dec_status"].startswith("ok: 12 shells") and back["fab_status"].startswith("ok:")
     assert "Traceback" not in run.stdout, run.stdout
     assert not _tessera_errors(run.stdout), run.stdout

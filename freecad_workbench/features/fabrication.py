@@ -75,6 +75,9 @@ PROPERTIES = (
                  "(fit), or as in CutsFile (file)", "all", CUT_MODES),
     PropertySpec("App::PropertyFile", "CutsFile", GROUP,
                  "A cuts file (cuts.json, as written by an export) when Cuts is 'file'"),
+    PropertySpec("App::PropertyStringList", "CutAdjustments", GROUP,
+                 "Cuts moved by hand, one per line: 'A-B offset tilt on|off' (the two cells of the "
+                 "arm, mm along it, degrees about the surface normal), e.g. '3-7 2.5 10 on'"),
     PropertySpec("App::PropertyString", "Connector", GROUP,
                  "Connector at each cut: bolt:M3, bolt:M3:insert, snap, pin, pin:3:separate, "
                  "none (see core.connectors)", "snap"),
@@ -136,9 +139,33 @@ def fabricate_params(obj):
         if not cuts or not os.path.isfile(cuts):
             raise ParameterError(f"Cuts is 'file' but CutsFile {cuts!r} is not a file; choose a "
                                  "cuts file (cuts.json of an export) or set Cuts to all or fit")
+    adjust = tuple(parse_adjustment(line) for line in getattr(obj, "CutAdjustments", []) if line.strip())
     return FabricateParams(build_volume=(volume.x, volume.y, volume.z), cuts=cuts,
                            connector=str(obj.Connector).strip(), spacing=mm(obj.Spacing),
-                           labels=bool(obj.Labels))
+                           labels=bool(obj.Labels), adjust=adjust)
+
+
+def parse_adjustment(line: str) -> dict:
+    """'A-B offset tilt on|off' -> a core cut adjustment {cells, offset, tilt, enabled}."""
+    from core.errors import ParameterError
+
+    words = line.split()
+    try:
+        a, b = (int(c) for c in words[0].split("-"))
+        offset = float(words[1]) if len(words) > 1 else 0.0
+        tilt = float(words[2]) if len(words) > 2 else 0.0
+        state = words[3].lower() if len(words) > 3 else "on"
+        if state not in ("on", "off") or len(words) > 4:
+            raise ValueError(state)
+    except (ValueError, IndexError):
+        raise ParameterError(f"CutAdjustments: {line!r} is not 'A-B offset tilt on|off' (cells A and B, mm, "
+                             "degrees), e.g. '3-7 2.5 10 on'") from None
+    return {"cells": [min(a, b), max(a, b)], "offset": offset, "tilt": tilt, "enabled": state == "on"}
+
+
+def format_adjustment(cells, offset: float = 0.0, tilt: float = 0.0, enabled: bool = True) -> str:
+    a, b = sorted(int(c) for c in cells)
+    return f"{a}-{b} {offset:g} {tilt:g} {'on' if enabled else 'off'}"
 
 
 def upstream(obj):

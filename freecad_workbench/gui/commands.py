@@ -78,7 +78,10 @@ class TessellateCommand:
                                              f"tessellating {meshes[0].Label}\n")
             from freecad_workbench.gui import task_tessellate
 
-            task_tessellate.show(source=meshes[0])
+            if task_tessellate.show(source=meshes[0]):
+                panel = task_tessellate.current()
+                if panel is not None:
+                    panel.set_values(backend=preference_defaults()["backend"])
         except Exception as exc:  # never an exception dialog: one line in the Report view
             FreeCAD.Console.PrintError(f"Tessera: Tessellate failed: {type(exc).__name__}: "
                                        f"{' '.join(str(exc).split())}\n")
@@ -90,6 +93,14 @@ def _icon(name: str) -> str:
 
     path = paths.icon(name)
     return path if os.path.isfile(path) else paths.ICON_PATH
+
+
+def preference_defaults() -> dict:
+    """Defaults from *Edit > Preferences > Tessera* (engine defaults where unset); the headless
+    API never reads them, the commands pass them on."""
+    from freecad_workbench.gui.preferences import defaults
+
+    return defaults()
 
 
 def _report_failure(what: str, exc: Exception) -> None:
@@ -120,6 +131,43 @@ def _recompute_in_transaction(doc, title: str, make) -> None:
     FreeCADGui.Selection.addSelection(obj)
 
 
+def _editable(obj) -> bool:
+    from freecad_workbench import api
+
+    return api.is_tessellation(obj) and obj.Proxy.has_state(obj)
+
+
+class EditCommand:
+    """Edit the selected Tessellation's cells by picking in the 3D view (the Edit task panel)."""
+
+    def GetResources(self) -> Dict[str, str]:
+        return {
+            "Pixmap": _icon("Tessera_Edit"),
+            "MenuText": "Edit cells",
+            "ToolTip": "Insert, remove, move, merge, freeze, seed, paint and relax cells of the "
+                       "selected Tessellation by clicking on it (undo/redo in the panel)",
+        }
+
+    def IsActive(self) -> bool:
+        try:
+            return (FreeCAD.ActiveDocument is not None
+                    and not FreeCADGui.Control.activeDialog() and bool(_selected(_editable)))
+        except Exception:
+            return False
+
+    def Activated(self) -> None:
+        try:
+            found = _selected(_editable)
+            if not found:
+                FreeCAD.Console.PrintError("Tessera: select a computed Tessellation to edit\n")
+                return
+            from freecad_workbench.gui import task_edit
+
+            task_edit.show(found[0])
+        except Exception as exc:
+            _report_failure("Edit", exc)
+
+
 class DecomposeCommand:
     """Decompose the selected Tessellation into a staircase skeleton and one shell per cell."""
 
@@ -148,8 +196,11 @@ class DecomposeCommand:
                 FreeCAD.Console.PrintError("Tessera: select a Tessellation to decompose\n")
                 return
             tess = found[0]
+            prefs = preference_defaults()
             _recompute_in_transaction(tess.Document, "Tessera Decompose",
-                                      lambda: api.make_decomposition(tess))
+                                      lambda: api.make_decomposition(
+                                          tess, shell=prefs["shell"],
+                                          clearance=prefs["clearance"]))
         except Exception as exc:
             _report_failure("Decompose", exc)
 
@@ -182,8 +233,11 @@ class FabricateCommand:
                 FreeCAD.Console.PrintError("Tessera: select a Decomposition to fabricate\n")
                 return
             dec = found[0]
+            prefs = preference_defaults()
             _recompute_in_transaction(dec.Document, "Tessera Fabricate",
-                                      lambda: api.make_fabrication(dec))
+                                      lambda: api.make_fabrication(
+                                          dec, build_volume=prefs["build_volume"],
+                                          connector=prefs["connector"]))
         except Exception as exc:
             _report_failure("Fabricate", exc)
 
@@ -232,6 +286,7 @@ class ExportPartsCommand:
 #: Command name -> command class. Names are public API (macros, toolbars): never rename one.
 COMMANDS: Dict[str, type] = {
     "Tessera_Tessellate": TessellateCommand,
+    "Tessera_Edit": EditCommand,
     "Tessera_Decompose": DecomposeCommand,
     "Tessera_Fabricate": FabricateCommand,
     "Tessera_ExportParts": ExportPartsCommand,
@@ -239,10 +294,10 @@ COMMANDS: Dict[str, type] = {
 }
 
 #: Commands shown in the workbench toolbar and menu, in order (``"Separator"`` allowed).
-TOOLBAR: List[str] = ["Tessera_Tessellate", "Tessera_Decompose", "Tessera_Fabricate",
-                      "Tessera_ExportParts", "Separator", "Tessera_About"]
-MENU: List[str] = ["Tessera_Tessellate", "Tessera_Decompose", "Tessera_Fabricate",
-                   "Tessera_ExportParts", "Separator", "Tessera_About"]
+TOOLBAR: List[str] = ["Tessera_Tessellate", "Tessera_Edit", "Tessera_Decompose",
+                      "Tessera_Fabricate", "Tessera_ExportParts", "Separator", "Tessera_About"]
+MENU: List[str] = ["Tessera_Tessellate", "Tessera_Edit", "Tessera_Decompose",
+                   "Tessera_Fabricate", "Tessera_ExportParts", "Separator", "Tessera_About"]
 
 
 def register() -> List[str]:
