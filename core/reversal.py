@@ -24,6 +24,9 @@ from .geodesic import edge_graph
 from .tessellation import Tessellation
 
 CHUNK = 2  # steps between width checks
+STALL_STEPS = 200  # steps without STALL_GAIN mm of retreat after which a border counts as stopped
+STALL_GAIN = 0.01
+MIN_REACHED = 0.6  # a stopped border keeps its cell if it reached this share of the width
 
 
 @dataclass(frozen=True)
@@ -112,6 +115,8 @@ def retract(tess: Tessellation, backend, width: float, per_cell: dict[int, float
     pins = Pins.from_seeds(tess.seeds)
     frozen = np.zeros(tess.n_cells, dtype=bool)
     reached = np.zeros(tess.n_cells)
+    best = np.zeros(tess.n_cells)
+    last_gain = np.zeros(tess.n_cells, dtype=np.int64)
     steps = 0
     while not frozen.all():
         if steps >= max_steps:
@@ -120,8 +125,20 @@ def retract(tess: Tessellation, backend, width: float, per_cell: dict[int, float
         st = run.state.astype(np.float64)
         steps += CHUNK
         retreat = _retreat(st, e, dist, tess.n_cells)
+        gained = retreat > best + STALL_GAIN
+        best = np.maximum(best, retreat)
+        last_gain[gained] = steps
         done = ~frozen & (retreat >= widths / 2)
-        reached[done] = 2 * retreat[done]
+        # a border that has stopped moving (held where its cell meets frozen neighbours) keeps
+        # what it reached, if that is most of its width; otherwise the width is refused
+        stalled = ~frozen & ~done & (steps - last_gain >= STALL_STEPS)
+        short = stalled & (2 * retreat < MIN_REACHED * widths)
+        if short.any():
+            c = int(np.flatnonzero(short)[0])
+            raise ParameterError(f"border {widths[c]:g} mm: cell {c}'s border stopped at {2 * retreat[c]:.2f} mm; "
+                                 "use a narrower --border or fewer cells")
+        done |= stalled
+        reached[done] = 2 * np.minimum(retreat[done], widths[done] / 2 + 10.0)
         frozen |= done
     return Retraction(st, reached, steps)
 

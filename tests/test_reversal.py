@@ -52,3 +52,17 @@ def test_bad_widths_are_refused_before_work(tess):
         retract(tess, backend("numpy"), 500.0)
     with pytest.raises(ParameterError, match="unknown cell"):
         retract(tess, backend("numpy"), 4.0, per_cell={99: 5.0})
+
+
+def test_a_border_that_stops_moving_keeps_what_it_reached():
+    """16 random cells on the built-in vase: two borders stop at about 2.8 mm of the 4 asked
+    (held where their cells meet frozen neighbours); the retraction ends at once instead of
+    running out its step budget, and reports the widths reached."""
+    from core.models import default_model
+    from core.tessellation import MeshContext
+
+    v, f = default_model()
+    t = tessellate(MeshContext(v, f), TessellationOptions(cells=16, placement="random"), backend=backend("numpy"))
+    r = retract(t, backend("numpy"), 4.0, max_steps=2000)
+    assert r.steps < 1000
+    assert r.width.min() >= 0.6 * 4.0 and np.median(r.width) >= 4.0
