@@ -27,7 +27,7 @@ import numpy as np
 from core.decompose import decompose as _core_decompose
 from core.errors import ParameterError, TesseraError
 from core.fabfiles import KIND_COLORS, fabrication_report, part_rows, write_fabrication
-from core.fabricate import HP5200, Fabrication, FabricateParams
+from core.fabricate import HP5200, FabricateParams
 from core.fabricate import fabricate as _core_fabricate
 from core.fields import BACKENDS
 from core.parts import DecomposeParams

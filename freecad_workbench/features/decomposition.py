@@ -336,18 +336,17 @@ def input_hash(obj) -> str:
     return hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()
 
 
-class Decomposition(FeatureProxy):
-    """Proxy of a Tessera decomposition (``App::DocumentObjectGroupPython``). State: properties
-    and child objects only; the engine's result is a run-time cache (:meth:`core`)."""
+class CachedStage(FeatureProxy):
+    """A pipeline stage (decomposition, fabrication): its parameters and results are properties
+    and children, the engine's result a run-time cache keyed by a hash of the inputs. A
+    recompute whose inputs are unchanged (and whose children are there) does not run the engine.
 
-    Type = TYPE
-    PROPERTIES = PROPERTIES
+    Subclasses give ``input_key(obj, current)`` (current: the upstream's present inputs, not
+    just its published ones), ``children_present``, ``compute`` and ``status_text``, and
+    ``TOGGLE``: the property whose value switches others' editor modes (``onChanged``)."""
 
-    def __init__(self, obj) -> None:
-        super().__init__(obj)
-        self.onChanged(obj, "Mould")
+    TOGGLE = ""
 
-    # -- cache -------------------------------------------------------------------------------
     def cached(self, key: str):
         cache = getattr(self, "_core", None)
         return cache[1] if cache is not None and cache[0] == key else None
@@ -356,42 +355,63 @@ class Decomposition(FeatureProxy):
         self._core = None
 
     def core(self, obj):
-        """The engine's ``core.decompose.Decomposition`` for the current inputs: cached, or
-        computed now (and published into the object when its stored results are stale).
-        Raises TesseraError when it cannot be made."""
-        key = input_hash(obj)
-        dec = self.cached(key)
-        if dec is None:
-            dec = self._compute(obj, key, publish_results=key != obj.InputHash)
-        return dec
+        """The engine's result for the current inputs: cached, or computed now (and published
+        into the object when its stored results are stale). Raises TesseraError."""
+        key = self.input_key(obj, current=True)
+        result = self.cached(key)
+        if result is None:
+            result = self.compute(obj, key, publish_results=key != obj.InputHash)
+        return result
 
-    # -- FreeCAD hooks -----------------------------------------------------------------------
+    def onDocumentRestored(self, obj) -> None:
+        super().onDocumentRestored(obj)
+        self.drop_cache()
+        self.onChanged(obj, self.TOGGLE)
+
+    def execute(self, obj) -> None:
+        run_reporting(obj, self._execute, self.rename)
+
+    @staticmethod
+    def rename(message: str) -> str:
+        return property_names(message)
+
+    def _execute(self, obj) -> None:
+        key = self.input_key(obj, current=False)
+        if key == obj.InputHash and self.children_present(obj):
+            if not obj.Status.startswith("ok"):
+                obj.Status = self.status_text(obj) + " (unchanged)"
+            return
+        self.compute(obj, key, publish_results=True)
+
+
+class Decomposition(CachedStage):
+    """Proxy of a Tessera decomposition (``App::DocumentObjectGroupPython``). State: properties
+    and child objects only; the engine's result is a run-time cache (:meth:`core`)."""
+
+    Type = TYPE
+    PROPERTIES = PROPERTIES
+    TOGGLE = "Mould"
+
+    def __init__(self, obj) -> None:
+        super().__init__(obj)
+        self.onChanged(obj, "Mould")
+
+    def input_key(self, obj, current: bool) -> str:
+        return input_hash(obj)
+
+    def status_text(self, obj) -> str:
+        return ok_status(obj)
+
     def onChanged(self, obj, prop: str) -> None:
         if prop == "Mould" and "Steps" in obj.PropertiesList:
             for name in ("Steps", "Inlay"):
                 obj.setEditorMode(name, READ_ONLY if obj.Mould else 0)
 
-    def onDocumentRestored(self, obj) -> None:
-        super().onDocumentRestored(obj)
-        self.drop_cache()
-        self.onChanged(obj, "Mould")
-
-    def execute(self, obj) -> None:
-        run_reporting(obj, self._execute, property_names)
-
-    def _execute(self, obj) -> None:
-        key = input_hash(obj)
-        if key == obj.InputHash and self._children_present(obj):
-            if not obj.Status.startswith("ok"):
-                obj.Status = ok_status(obj) + " (unchanged)"
-            return
-        self._compute(obj, key, publish_results=True)
-
-    def _children_present(self, obj) -> bool:
+    def children_present(self, obj) -> bool:
         keys = {child_key(c) for c in obj.Group}
         return len(keys - {None}) == obj.ShellCount + obj.SkeletonCount > 0
 
-    def _compute(self, obj, key: str, publish_results: bool):
+    def compute(self, obj, key: str, publish_results: bool):
         from core.decompose import decompose
 
         from freecad_workbench.features.feedback import install_console_logging

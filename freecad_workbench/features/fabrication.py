@@ -45,11 +45,11 @@ from typing import Dict
 import FreeCAD
 
 from freecad_workbench.features.base import (
-    HIDDEN, READ_ONLY, FeatureProxy, PropertySpec, proxy_of,
+    HIDDEN, READ_ONLY, PropertySpec, proxy_of,
 )
 from freecad_workbench.features.decomposition import (
-    SHELL_COLOR, SKELETON_COLOR, StageProgress, file_digest, mesh_fill, mm, property_names,
-    run_reporting, set_color, set_info, sync_children,
+    CachedStage, SHELL_COLOR, SKELETON_COLOR, StageProgress, file_digest, mesh_fill, mm, property_names,
+    set_color, set_info, sync_children,
 )
 
 TYPE = "Tessera::Fabrication"
@@ -198,65 +198,39 @@ def input_hash(obj, dec_key: str) -> str:
     return hashlib.sha256(json.dumps(payload, sort_keys=True, default=float).encode()).hexdigest()
 
 
-class Fabrication(FeatureProxy):
+class Fabrication(CachedStage):
     """Proxy of a Tessera fabrication (``App::DocumentObjectGroupPython``). State: properties
     and child objects only; the engine's result is a run-time cache (:meth:`core`)."""
 
     Type = TYPE
     PROPERTIES = PROPERTIES
+    TOGGLE = "Cuts"
 
     def __init__(self, obj) -> None:
         super().__init__(obj)
         self.onChanged(obj, "Cuts")
 
-    def cached(self, key: str):
-        cache = getattr(self, "_core", None)
-        return cache[1] if cache is not None and cache[0] == key else None
-
-    def drop_cache(self) -> None:
-        self._core = None
-
-    def core(self, obj):
-        """The engine's ``core.fabricate.Fabrication`` for the current inputs: cached, or
-        computed now (and published when the stored results are stale)."""
+    def input_key(self, obj, current: bool) -> str:
         from freecad_workbench.features import decomposition as _dec
 
         dec_obj = upstream(obj)
-        dec_key = _dec.input_hash(dec_obj)
-        key = input_hash(obj, dec_key)
-        fab = self.cached(key)
-        if fab is None:
-            fab = self._compute(obj, key, publish_results=key != obj.InputHash)
-        return fab
+        return input_hash(obj, _dec.input_hash(dec_obj) if current else dec_obj.InputHash)
 
-    # -- FreeCAD hooks -----------------------------------------------------------------------
+    def status_text(self, obj) -> str:
+        return ok_status(obj)
+
+    rename = staticmethod(_rename)
+
     def onChanged(self, obj, prop: str) -> None:
         if prop == "Cuts" and "CutsFile" in obj.PropertiesList:
             obj.setEditorMode("CutsFile", 0 if obj.Cuts == "file" else READ_ONLY)
 
-    def onDocumentRestored(self, obj) -> None:
-        super().onDocumentRestored(obj)
-        self.drop_cache()
-        self.onChanged(obj, "Cuts")
-
-    def execute(self, obj) -> None:
-        run_reporting(obj, self._execute, _rename)
-
-    def _execute(self, obj) -> None:
-        dec_obj = upstream(obj)
-        key = input_hash(obj, dec_obj.InputHash)
-        if key == obj.InputHash and self._children_present(obj):
-            if not obj.Status.startswith("ok"):
-                obj.Status = ok_status(obj) + " (unchanged)"
-            return
-        self._compute(obj, key, publish_results=True)
-
-    def _children_present(self, obj) -> bool:
+    def children_present(self, obj) -> bool:
         groups = {getattr(c, "TesseraKey", None): c for c in obj.Group}
         parts = groups.get("parts")
         return parts is not None and len(parts.Group) == obj.PartCount > 0
 
-    def _compute(self, obj, key: str, publish_results: bool):
+    def compute(self, obj, key: str, publish_results: bool):
         from core.fabricate import fabricate
 
         from freecad_workbench.features.feedback import install_console_logging
