@@ -123,9 +123,11 @@ def _add_part_layer(ms, part: Part, cell_id: int, rgba, matrix: np.ndarray) -> i
     return layer
 
 
-def _drop_parts(ms, source: int) -> None:
-    """Delete the part layers an earlier decompose made from ``source`` (still there)."""
-    for layer in _PART_LAYERS.get(ms, {}).pop(source, []):
+def _drop_parts(ms, source: int, registry=None) -> None:
+    """Delete the part layers an earlier run made from ``source`` (still there); ``registry``:
+    the filter's record of them (default: decompose's)."""
+    registry = _PART_LAYERS if registry is None else registry
+    for layer in registry.get(ms, {}).pop(source, []):
         if ms.mesh_id_exists(layer):
             ms.set_current_mesh(layer)
             ms.delete_current_mesh()

@@ -32,7 +32,7 @@ from core.fabricate import fabricate as _core_fabricate
 from core.fields import BACKENDS
 from core.parts import DecomposeParams
 
-from .decompose import _add_part_layer, _parameter_error as _decompose_parameter_error, _tessera_layer
+from .decompose import _add_part_layer, _drop_parts, _parameter_error as _decompose_parameter_error, _tessera_layer
 from .filters import _backend, pymeshlab, session_of
 from .registry import FilterParameterError, Param, tessera_filter
 
@@ -114,7 +114,7 @@ def fabricate(ms, *, border=4.0, shell=1.0, steps=2, rise=1.0, inlay=1.5, cleara
 
     ids = editor.cell_ids  # Tessellation cell k is the editor's cell ids[k]
     matrix = np.asarray(ms.mesh(source).transform_matrix(), dtype=np.float64)
-    _drop_parts(ms, source)
+    _drop_parts(ms, source, _PART_LAYERS)
     made = []
     for part, kind, row in zip(fab.parts, fab.kinds, part_rows(fab)):
         cell_id = int(ids[part.cell]) if part.cell >= 0 else -1
@@ -173,15 +173,6 @@ def _check_output_dir(output_dir: str) -> Path | None:
     if not os.access(existing, os.W_OK):
         raise FilterParameterError(NAME, "output_dir", f"cannot be written: no write access to {existing}")
     return out
-
-
-def _drop_parts(ms, source: int) -> None:
-    """Delete the part layers an earlier fabricate made from ``source`` (still there)."""
-    for layer in _PART_LAYERS.get(ms, {}).pop(source, []):
-        if ms.mesh_id_exists(layer):
-            ms.set_current_mesh(layer)
-            ms.delete_current_mesh()
-    ms.set_current_mesh(source)
 
 
 def _from_decompose(exc: ParameterError) -> FilterParameterError:
