@@ -89,10 +89,12 @@ def decompose(ms, *, border=4.0, shell=1.0, steps=2, rise=1.0, inlay=1.5, cleara
     return report
 
 
-def part_layers(ms, layer: int | None = None) -> list[int]:
-    """Ids of the part layers ``decompose`` made from a Tessera layer (default: the current one)."""
+def part_layers(ms, layer: int | None = None, registry=None) -> list[int]:
+    """Ids of the part layers ``decompose`` (or the filter owning ``registry``) made from a
+    Tessera layer (default: the current one) that still exist."""
+    registry = _PART_LAYERS if registry is None else registry
     layer = ms.current_mesh_id() if layer is None else int(layer)
-    return [i for i in _PART_LAYERS.get(ms, {}).get(layer, []) if ms.mesh_id_exists(i)]
+    return [i for i in registry.get(ms, {}).get(layer, []) if ms.mesh_id_exists(i)]
 
 
 def _tessera_layer(ms) -> int:

@@ -32,7 +32,8 @@ from core.fabricate import fabricate as _core_fabricate
 from core.fields import BACKENDS
 from core.parts import DecomposeParams
 
-from .decompose import _add_part_layer, _drop_parts, _parameter_error as _decompose_parameter_error, _tessera_layer
+from .decompose import _add_part_layer, _drop_parts, _tessera_layer, part_layers
+from .decompose import _parameter_error as _decompose_parameter_error
 from .filters import _backend, pymeshlab, session_of
 from .registry import FilterParameterError, Param, tessera_filter
 
@@ -136,8 +137,7 @@ def fabricate(ms, *, border=4.0, shell=1.0, steps=2, rise=1.0, inlay=1.5, cleara
 
 def fabrication_layers(ms, layer: int | None = None) -> list[int]:
     """Ids of the part layers ``fabricate`` made from a Tessera layer (default: the current one)."""
-    layer = ms.current_mesh_id() if layer is None else int(layer)
-    return [i for i in _PART_LAYERS.get(ms, {}).get(layer, []) if ms.mesh_id_exists(i)]
+    return part_layers(ms, layer, _PART_LAYERS)
 
 
 def _layer(ms) -> int:

@@ -24,7 +24,7 @@ import numpy as np
 import pytest
 
 from test_freecad_addon import ROOT, _isolated_env, _run, _skip_unless, _tessera_errors
-from test_freecad_tessellation import VENV, _colour_clusters, _linked_home, _result
+from test_freecad_tessellation import MACRO_GUARD, VENV, _colour_clusters, _linked_home, _result
 
 from freecad_workbench import paths
 
@@ -277,21 +277,7 @@ T0 = time.time()
 def mark(name):
     result["t"][name] = round(time.time() - T0, 1)
 
-
-def save():
-    with open(RESULT_PATH, "w") as fh:
-        json.dump(result, fh)
-
-
-def watchdog():
-    result["error"] = "watchdog: macro still running after %d s" % WATCHDOG_S
-    save()
-    os._exit(3)
-
-
-guard = threading.Timer(WATCHDOG_S, watchdog)
-guard.daemon = True
-guard.start()
+""" + MACRO_GUARD + r"""
 
 
 def close_dialogs():

@@ -27,7 +27,7 @@ import numpy as np
 import pytest
 
 from test_freecad_addon import ROOT, _isolated_env, _run, _skip_unless, _tessera_errors
-from test_freecad_tessellation import VENV, _env, _linked_home, _result
+from test_freecad_tessellation import MACRO_GUARD, VENV, _env, _linked_home, _result
 
 from freecad_workbench.freecad_import import find_freecad_lib
 
@@ -448,21 +448,7 @@ from PySide import QtCore, QtGui
 
 result = {}
 
-
-def save():
-    with open(RESULT_PATH, "w") as fh:
-        json.dump(result, fh)
-
-
-def watchdog():
-    result["error"] = "watchdog: macro still running after %d s" % WATCHDOG_S
-    save()
-    os._exit(3)
-
-
-guard = threading.Timer(WATCHDOG_S, watchdog)
-guard.daemon = True
-guard.start()
+""" + MACRO_GUARD + r"""
 
 
 def close_dialogs():  # e.g. "save changes?" on closing: never block the run

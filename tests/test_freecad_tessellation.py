@@ -346,14 +346,9 @@ def test_reopen_in_fresh_freecadcmd_restores_without_regrowth(built, tmp_path: P
 # --------------------------------------------------------------------------- GUI
 
 
-GUI_MACRO = r"""
-import json, os, sys, threading, traceback
-import FreeCAD, FreeCADGui
-from PySide import QtCore, QtGui
-
-result = {"dialogs": []}
-
-
+#: A GUI macro's result file and watchdog: ``save()`` writes ``result`` to RESULT_PATH; after
+#: WATCHDOG_S seconds the macro gives up (both set by the test before the macro's text).
+MACRO_GUARD = r"""
 def save():
     with open(RESULT_PATH, "w") as fh:
         json.dump(result, fh)
@@ -368,6 +363,16 @@ def watchdog():
 guard = threading.Timer(WATCHDOG_S, watchdog)
 guard.daemon = True
 guard.start()
+"""
+
+GUI_MACRO = r"""
+import json, os, sys, threading, traceback
+import FreeCAD, FreeCADGui
+from PySide import QtCore, QtGui
+
+result = {"dialogs": []}
+
+""" + MACRO_GUARD + r"""
 
 
 def close_dialogs():

@@ -87,6 +87,33 @@ def report_error(obj, message: str, status_property: str = "Status") -> str:
     return line
 
 
+def rename_options(message: str, names: Sequence[tuple[str, str]]) -> str:
+    """``message`` with the engine's option names (``--border``) replaced by property names."""
+    import re
+
+    for option, prop in names:
+        message = re.sub(re.escape(option) + r"(?![\w-])", prop, message)
+    return message
+
+
+def run_reporting(obj, work, rename) -> None:
+    """Run ``work(obj)`` as a feature's execute: engine errors (TesseraError, ``rename``d to the
+    property names) and missing packages become ``error: ...`` in ``Status`` and one line in
+    the Report view; the last results stay."""
+    try:
+        work(obj)
+    except ImportError as exc:
+        report_error(obj, f"a Python package Tessera needs is missing ({exc}); install Tessera's "
+                          "packages (numpy, scipy, trimesh, manifold3d, pyamg, cadquery) into the "
+                          "Python FreeCAD uses, or set TESSERA_VENV (see docs/freecad.md)")
+    except Exception as exc:
+        from core.errors import TesseraError
+
+        if not isinstance(exc, TesseraError):
+            raise
+        report_error(obj, rename(str(exc)))
+
+
 class Stateless:
     """A proxy that keeps no state of its own (it all lives in properties): FreeCAD 0.20 calls
     __getstate__/__setstate__ on save and load, 1.x dumps/loads."""

@@ -37,7 +37,7 @@ from typing import Callable, Dict, List, Optional, Sequence, Tuple
 import FreeCAD
 
 from freecad_workbench.features.base import (
-    HIDDEN, READ_ONLY, FeatureProxy, PropertySpec, one_line, proxy_of, report_error,
+    HIDDEN, READ_ONLY, FeatureProxy, PropertySpec, one_line, proxy_of, rename_options, run_reporting,
 )
 
 TYPE = "Tessera::Decomposition"
@@ -111,9 +111,7 @@ _OPTION_NAMES = (("--border", "Border"), ("--shell", "Shell"), ("--steps", "Step
 
 def property_names(message: str, names: Sequence[Tuple[str, str]] = _OPTION_NAMES) -> str:
     """``message`` with the engine's option names (``--border``) replaced by property names."""
-    for option, prop in names:
-        message = re.sub(re.escape(option) + r"(?![\w-])", prop, message)
-    return message
+    return rename_options(message, names)
 
 
 def mm(value) -> float:
@@ -479,23 +477,6 @@ def _colored(fill: Callable, rgb) -> Callable:
         set_color(child, rgb)
 
     return run
-
-
-def run_reporting(obj, work: Callable, rename: Callable[[str], str]) -> None:
-    """Run ``work(obj)`` as a feature's execute: engine errors and missing packages become
-    ``error: ...`` in ``Status`` and one line in the Report view; the last results stay."""
-    try:
-        work(obj)
-    except ImportError as exc:
-        report_error(obj, f"a Python package Tessera needs is missing ({exc}); install numpy, "
-                          "scipy, trimesh, manifold3d, pyamg and cadquery into the Python FreeCAD "
-                          "uses, or set TESSERA_VENV (see docs/freecad.md)")
-    except Exception as exc:
-        from core.errors import TesseraError
-
-        if not isinstance(exc, TesseraError):
-            raise
-        report_error(obj, rename(str(exc)))
 
 
 def is_decomposition(obj) -> bool:

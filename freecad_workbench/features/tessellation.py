@@ -36,7 +36,7 @@ from typing import Dict, List
 import FreeCAD
 
 from freecad_workbench.features.base import (
-    HIDDEN, READ_ONLY, FeatureProxy, PropertySpec, one_line, report_error,
+    HIDDEN, READ_ONLY, FeatureProxy, PropertySpec, one_line, rename_options, report_error, run_reporting,
 )
 
 TYPE = "Tessera::Tessellation"
@@ -158,9 +158,7 @@ _OPTION_NAMES = (("--cells", "Cells"), ("--placement", "SeedPlacement"),
 
 def property_names(message: str) -> str:
     """``message`` with the engine's option names (``--cells``) replaced by property names."""
-    for option, prop in _OPTION_NAMES:
-        message = message.replace(option, prop)
-    return message
+    return rename_options(message, _OPTION_NAMES)
 
 
 def _file_digest(path: str) -> str:
@@ -237,18 +235,7 @@ class Tessellation(FeatureProxy):
         from freecad_workbench.features.feedback import install_console_logging
 
         install_console_logging()
-        try:
-            self._execute(obj)
-        except ImportError as exc:
-            report_error(obj, f"a Python package Tessera needs is missing ({exc}); install "
-                              "numpy, scipy and trimesh into the Python FreeCAD uses, or set "
-                              "TESSERA_VENV (see docs/freecad.md)")
-        except Exception as exc:
-            from core.errors import TesseraError
-
-            if not isinstance(exc, TesseraError):
-                raise
-            report_error(obj, property_names(str(exc)))
+        run_reporting(obj, self._execute, property_names)
 
     def _execute(self, obj) -> None:
         mesh = source_mesh(obj)
