@@ -74,6 +74,16 @@ def cell_depth(tess: Tessellation, distance: np.ndarray) -> np.ndarray:
     return depth
 
 
+def deepest_vertices(tess: Tessellation, distance: np.ndarray) -> np.ndarray:
+    """(c,) the growth-mesh vertex of each cell farthest from its border (its seed if none)."""
+    d = np.where(np.isfinite(distance), distance, 0.0)
+    order = np.lexsort((d, tess.labels))  # by cell, then by distance: each cell's last is deepest
+    last = np.r_[np.flatnonzero(np.diff(tess.labels[order])), len(order) - 1]
+    out = np.asarray(tess.seeds, dtype=np.int64).copy()
+    out[tess.labels[order[last]]] = order[last]
+    return out
+
+
 def retract(tess: Tessellation, backend, width: float, per_cell: dict[int, float] | None = None,
             max_steps: int = 20000) -> Retraction:
     """Retract every border by ``width / 2`` (mm) on each side; per_cell overrides a cell's width.
@@ -112,7 +122,9 @@ def retract(tess: Tessellation, backend, width: float, per_cell: dict[int, float
     st.base[strip] = 1.0 - st.vals[strip].sum(axis=1)
     p = ctx.params
     problem = dataclasses.replace(ctx.problem, params=dataclasses.replace(p, contact=-p.contact))
-    pins = Pins.from_seeds(tess.seeds)
+    # each cell is held at its deepest vertex, not at its seed: a seed can lie nearer its
+    # border than the retreat (random seeds crowded by a neighbour) and would pin the border
+    pins = Pins.from_seeds(deepest_vertices(tess, dist))
     frozen = np.zeros(tess.n_cells, dtype=bool)
     reached = np.zeros(tess.n_cells)
     best = np.zeros(tess.n_cells)

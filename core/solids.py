@@ -148,29 +148,41 @@ def fold_depth(vertices: np.ndarray, faces: np.ndarray, directions: np.ndarray) 
     return out
 
 
+OPPOSITE_CANDIDATES = 12  # nearest surface samples examined for an opposite wall
+
+
 def depth_limit(vertices: np.ndarray, faces: np.ndarray, directions: np.ndarray, depth: float) -> np.ndarray:
     """(n,) mm: how deep each vertex may be offset along ``directions`` (n, 3, unit, inward) before
     the offset folds over (0.9 of the fold depth of its faces) or reaches the middle of the wall
     (0.45 of the thickness, where another side of the model comes nearer than ``depth``).
 
-    The thickness is estimated from the point at ``depth``: if the nearest surface sample (a
-    vertex or face centre) lies at s < depth, the wall is about depth + s thick there. Slivers
-    (faces narrower than a quarter of the median edge) do not count: a sliver turns over at a
-    depth of about its width, but what it folds is no wider than itself.
+    The thickness is estimated from the point at ``depth``: if the nearest sample of an opposite
+    wall (a vertex or face centre whose outward normal points along the direction of travel)
+    lies at s < depth, the wall is about depth + s thick there. The faces next to a convex crease
+    come nearer than ``depth`` too, but they face away: the mitred offsets keep them clear, so
+    they do not limit the depth. Slivers (faces narrower than a quarter of the median edge) do
+    not count: a sliver turns over at a depth of about its width, but what it folds is no wider
+    than itself.
     """
     from scipy.spatial import cKDTree
 
     fold = fold_depth(vertices, faces, directions)
     edges = np.linalg.norm(vertices[faces] - vertices[np.roll(faces, 1, axis=1)], axis=2)  # (m, 3)
-    area2 = np.linalg.norm(np.cross(vertices[faces[:, 1]] - vertices[faces[:, 0]],
-                                    vertices[faces[:, 2]] - vertices[faces[:, 0]]), axis=1)
+    cross = np.cross(vertices[faces[:, 1]] - vertices[faces[:, 0]], vertices[faces[:, 2]] - vertices[faces[:, 0]])
+    area2 = np.linalg.norm(cross, axis=1)
     width = area2 / np.maximum(edges.max(axis=1), 1e-300)
     fold[width < 0.25 * np.median(edges)] = np.inf
     limit = np.full(len(vertices), np.inf)
     for k in range(3):
         np.minimum.at(limit, faces[:, k], 0.9 * fold)
     samples = np.concatenate([vertices, vertices[faces].mean(axis=1)])
-    near, _ = cKDTree(samples).query(vertices + depth * directions)
+    normals = np.concatenate([vertex_normals(vertices, faces), cross / np.maximum(area2, 1e-300)[:, None]])
+    probes = vertices + depth * directions
+    k = min(OPPOSITE_CANDIDATES, len(samples))
+    near, idx = cKDTree(samples).query(probes, k=k)
+    near, idx = near.reshape(len(probes), k), idx.reshape(len(probes), k)
+    facing = np.einsum("ikj,ij->ik", normals[idx], directions) > 0.3
+    near = np.where(facing, near, np.inf).min(axis=1)
     thin = near < 0.95 * depth
     limit[thin] = np.minimum(limit[thin], 0.45 * (depth + near[thin]))
     return limit

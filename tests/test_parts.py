@@ -122,3 +122,28 @@ def test_bad_parameters_are_refused_before_any_work(tess, monkeypatch):
 def test_too_curved_surfaces_are_reported_with_their_place(tess):
     with pytest.raises(TesseraError, match=r"at \(.*\) mm"):
         decompose(tess, DecomposeParams(shell=60.0, mould=True), backend("numpy"))
+
+
+def test_depth_limit_tells_a_thin_wall_from_a_convex_crease():
+    """A 3 mm plate limits a 2 mm offset to about half its thickness; on a 20 mm block the faces
+    at an edge come nearer than 2 mm to the offset points too, but they face away: there only
+    the fold depth limits, not the wall."""
+    import trimesh
+
+    from core.solids import depth_limit, fold_depth, offset_directions
+
+    for thickness in (3.0, 20.0):
+        box = trimesh.creation.box((40.0, 40.0, thickness))
+        for _ in range(5):
+            box = box.subdivide()
+        v, f = np.asarray(box.vertices), np.asarray(box.faces)
+        directions, _ = offset_directions(v, f)
+        limit = depth_limit(v, f, directions, 2.0)
+        fold = np.full(len(v), np.inf)
+        for k in range(3):
+            np.minimum.at(fold, f[:, k], 0.9 * fold_depth(v, f, directions))
+        middle = (np.abs(v[:, 0]) < 10) & (np.abs(v[:, 1]) < 10)
+        if thickness < 4:
+            assert np.all(limit[middle] < 0.5 * thickness + 0.2), limit[middle].max()
+        else:
+            assert np.allclose(limit, fold), np.flatnonzero(~np.isclose(limit, fold))[:5]

@@ -66,3 +66,19 @@ def test_a_border_that_stops_moving_keeps_what_it_reached():
     r = retract(t, backend("numpy"), 4.0, max_steps=2000)
     assert r.steps < 1000
     assert r.width.min() >= 0.6 * 4.0 and np.median(r.width) >= 4.0
+
+
+def test_a_seed_near_its_border_does_not_hold_the_border(tess):
+    """A random seed can end up nearer its border than the retreat (a neighbour crowded it): the
+    retraction holds each cell at its deepest vertex instead, so the border still reaches its width."""
+    import dataclasses
+
+    dist = border_distance(tess)
+    lab = tess.labels
+    inner = np.flatnonzero((lab == 5) & (dist > 0.5) & (dist < 1.5))
+    seeds = np.asarray(tess.seeds).copy()
+    seeds[5] = inner[0]
+    moved = dataclasses.replace(tess, seeds=seeds)
+    assert moved.labels[inner[0]] == 5
+    out = retract(moved, backend("numpy"), 4.0)
+    assert (out.width >= 4.0).all(), out.width
