@@ -92,22 +92,73 @@ class Fabrication:
     timings: dict[str, float] = field(default_factory=dict)
 
 
+@dataclass
+class CutSkeleton:
+    """The skeleton cut into pieces (stage 1), or those pieces with their connectors joined
+    (stage 2). pieces : closed skeleton parts; cuts : one record per arm (records of enabled cuts
+    name the two pieces they separate, by index into pieces); cut_half_width : mm."""
+
+    decomposition: Decomposition
+    pieces: list[Part]
+    cuts: list[CutRecord]
+    cut_half_width: float
+    timings: dict[str, float] = field(default_factory=dict)
+
+
+@dataclass
+class LabelledParts:
+    """Shells and skeleton pieces numbered (stage 3): parts in order (shells first), their
+    labels, kinds, neighbours' labels, label notes, the assembly order's comparison; cuts name
+    their parts by name."""
+
+    connected: CutSkeleton
+    parts: list[Part]
+    labels: list[str]
+    kinds: list[str]
+    neighbours: list[list[str]]
+    cuts: list[CutRecord]
+    label_notes: dict[str, str]
+    order_comparison: dict
+    timings: dict[str, float] = field(default_factory=dict)
+
+
 def fabricate(dec: Decomposition, params: FabricateParams | None = None,
               progress: Progress | None = None) -> Fabrication:
-    """Cut, connect, label and pack a decomposition; see the module docstring."""
+    """Cut, connect, label and pack a decomposition; see the module docstring. The same as
+    ``pack_parts(label_parts(join_connectors(cut_skeleton(dec))))``, stage by stage."""
     params = params or FabricateParams()
     say = progress or (lambda fraction, message: None)
-    timings: dict[str, float] = {}
-    clock = time.perf_counter()
-
-    def lap(stage: str) -> None:
-        nonlocal clock
-        now = time.perf_counter()
-        timings[stage] = now - clock
-        clock = now
-
-    tess, dp = dec.tessellation, dec.params
     say(0.02, "placing and cutting the cut planes")
+    cut = cut_skeleton(dec, params)
+    say(0.3, "joining connectors")
+    connected = join_connectors(cut, params)
+    say(0.5, "numbering the parts")
+    labelled = label_parts(connected, params, say)
+    say(0.7, "packing the builds")
+    fab = pack_parts(labelled, params)
+    say(1.0, "done")
+    return fab
+
+
+class _Clock:
+    """Stage timings: ``lap(name)`` records the seconds since the last lap."""
+
+    def __init__(self, timings: dict[str, float]) -> None:
+        self.timings, self.last = timings, time.perf_counter()
+
+    def lap(self, stage: str) -> None:
+        now = time.perf_counter()
+        self.timings[stage] = now - self.last
+        self.last = now
+
+
+def cut_skeleton(dec: Decomposition, params: FabricateParams) -> CutSkeleton:
+    """Stage 1: cut planes across the skeleton's arms, chosen by ``params.cuts`` (and adjusted by
+    ``params.adjust``), and the skeleton split at the enabled ones. Uses cuts, adjust and (for
+    'fit') build_volume."""
+    timings: dict[str, float] = {}
+    clock = _Clock(timings)
+    tess, dp = dec.tessellation, dec.params
     arms, junction_points = skeleton_arms(tess)
     half_width = float(dec.retraction.width.max()) / 2 + dp.reach + 2.0
     planes = cut_planes(tess, arms, reach=half_width)
@@ -147,11 +198,32 @@ def fabricate(dec: Decomposition, params: FabricateParams | None = None,
         else:
             rec.parts = side
         records.append(rec)
-    lap("cuts")
-    say(0.3, "joining connectors")
-    pieces = _join_connectors(pieces, records, params, dp, tess.context)
-    lap("connectors")
-    say(0.5, "numbering the parts")
+    clock.lap("cuts")
+    return CutSkeleton(dec, pieces, records, half_width, timings)
+
+
+def join_connectors(cut: CutSkeleton, params: FabricateParams) -> CutSkeleton:
+    """Stage 2: the connector of ``params.connector`` joined across every enabled cut (a new
+    CutSkeleton; ``cut`` is left as it was)."""
+    timings = dict(cut.timings)
+    clock = _Clock(timings)
+    records = [replace(rec) for rec in cut.cuts]
+    dec = cut.decomposition
+    pieces = _join_connectors(list(cut.pieces), records, params, dec.params, dec.tessellation.context)
+    clock.lap("connectors")
+    return CutSkeleton(dec, pieces, records, cut.cut_half_width, timings)
+
+
+def label_parts(connected: CutSkeleton, params: FabricateParams,
+                progress: Progress | None = None) -> LabelledParts:
+    """Stage 3: shells numbered in the Fiedler order, skeleton pieces by the shells they border,
+    and (``params.labels``) the numbers debossed on the inner surfaces (``params.label_height``)."""
+    say = progress or (lambda fraction, message: None)
+    timings = dict(connected.timings)
+    clock = _Clock(timings)
+    dec = connected.decomposition
+    tess = dec.tessellation
+    pieces = connected.pieces
     numbers, comparison = _shell_numbers(tess)
     shells = list(dec.shells)
     piece_cells = [_cells_touched(tess, p) for p in pieces]
@@ -161,24 +233,32 @@ def fabricate(dec: Decomposition, params: FabricateParams | None = None,
     kinds = ["shell"] * len(shells) + ["junction"] * len(pieces)
     names = [f"{k}_{lab}" for k, lab in zip(kinds, labels)]
     parts = [replace(p, name=n) for p, n in zip(parts, names)]
+    records = [replace(rec) for rec in connected.cuts]
     for rec in records:
         if rec.parts:
             rec.parts = tuple(names[len(shells) + i] for i in rec.parts)
     neighbours = _neighbours(parts, [{s.cell} for s in shells] + piece_cells, labels)
-    lap("labels")
+    clock.lap("labels")
     notes: dict[str, str] = {}
     if params.labels:
         say(0.6, "debossing the numbers")
         parts = _deboss_labels(parts, labels, kinds, dec, params, notes)
-    lap("emboss")
-    say(0.7, "packing the builds")
+    clock.lap("emboss")
+    return LabelledParts(connected, parts, labels, kinds, neighbours, records, notes, comparison, timings)
+
+
+def pack_parts(labelled: LabelledParts, params: FabricateParams) -> Fabrication:
+    """Stage 4: the parts packed into builds of ``params.build_volume`` at ``params.spacing``."""
     from .packing import pack
 
-    packing = pack(parts, params.build_volume, params.spacing, names=labels)
-    lap("packing")
-    say(1.0, "done")
-    return Fabrication(dec, params, parts, labels, kinds, neighbours, records, half_width, packing, notes, comparison,
-                       timings)
+    timings = dict(labelled.timings)
+    clock = _Clock(timings)
+    packing = pack(labelled.parts, params.build_volume, params.spacing, names=labelled.labels)
+    clock.lap("packing")
+    connected = labelled.connected
+    return Fabrication(connected.decomposition, params, labelled.parts, labelled.labels, labelled.kinds,
+                       labelled.neighbours, labelled.cuts, connected.cut_half_width, packing, labelled.label_notes,
+                       labelled.order_comparison, timings)
 
 
 def _manifold(part: Part):

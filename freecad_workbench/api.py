@@ -220,7 +220,16 @@ def make_decomposition(tessellation_obj, border: float = 4.0, shell: float = 1.0
     obj.Rise, obj.Inlay, obj.Clearance = float(rise), float(inlay), float(clearance)
     obj.Mould = bool(mould)
     tessellation_obj.Visibility = False
+    _stage_view(obj)
     return obj
+
+
+def _stage_view(obj) -> None:
+    """The stage's view provider (icon, delete with its parts), when the GUI is up."""
+    if FreeCAD.GuiUp and getattr(obj, "ViewObject", None) is not None:
+        from freecad_workbench.gui.view_stage import ViewProviderStage
+
+        ViewProviderStage(obj.ViewObject)
 
 
 def is_decomposition(obj) -> bool:
@@ -269,17 +278,8 @@ def make_fabrication(decomposition_obj, build_volume=(380.0, 284.0, 380.0), cuts
     if not is_decomposition(decomposition_obj):
         raise _parameter_error(f"{getattr(decomposition_obj, 'Label', repr(decomposition_obj))} "
                                "is not a Tessera decomposition")
-    try:
-        volume = tuple(float(v) for v in build_volume)
-    except (TypeError, ValueError):
-        raise _parameter_error(f"build_volume must be three sizes in mm, got {build_volume!r}")
-    cuts = os.fspath(cuts) if isinstance(cuts, os.PathLike) else cuts
-    if not isinstance(cuts, str) or not cuts:
-        raise _parameter_error(f"cuts must be 'all', 'fit' or a cuts file path, got {cuts!r}")
-    if cuts not in ("all", "fit"):
-        cuts = os.path.abspath(cuts)
-        if not os.path.isfile(cuts):
-            raise _parameter_error(f"cuts: {cuts} is not 'all', 'fit' or an existing cuts file")
+    volume = _volume(build_volume)
+    cuts = _cuts_choice(cuts)
     _checked(lambda: FabricateParams(build_volume=volume, cuts=cuts, connector=connector,
                                      spacing=spacing, labels=bool(labels)))
     doc = decomposition_obj.Document
@@ -287,17 +287,127 @@ def make_fabrication(decomposition_obj, build_volume=(380.0, 284.0, 380.0), cuts
     _fab.Fabrication(obj)
     obj.Decomposition = decomposition_obj
     obj.BuildVolume = FreeCAD.Vector(*volume)
-    if cuts in ("all", "fit"):
-        obj.Cuts = cuts
-    else:
-        obj.Cuts = "file"
-        obj.CutsFile = cuts
+    _set_cuts(obj, cuts)
     obj.Connector = str(connector)
     obj.Spacing = float(spacing)
     obj.Labels = bool(labels)
     for child in decomposition_obj.Group:
         child.Visibility = False
+    _stage_view(obj)
     return obj
+
+
+def _volume(build_volume) -> tuple:
+    try:
+        volume = tuple(float(v) for v in build_volume)
+    except (TypeError, ValueError):
+        raise _parameter_error(f"build_volume must be three sizes in mm, got {build_volume!r}")
+    return volume
+
+
+def _cuts_choice(cuts) -> str:
+    """'all', 'fit' or the absolute path of an existing cuts file."""
+    cuts = os.fspath(cuts) if isinstance(cuts, os.PathLike) else cuts
+    if not isinstance(cuts, str) or not cuts:
+        raise _parameter_error(f"cuts must be 'all', 'fit' or a cuts file path, got {cuts!r}")
+    if cuts not in ("all", "fit"):
+        cuts = os.path.abspath(cuts)
+        if not os.path.isfile(cuts):
+            raise _parameter_error(f"cuts: {cuts} is not 'all', 'fit' or an existing cuts file")
+    return cuts
+
+
+def _set_cuts(obj, cuts: str) -> None:
+    if cuts in ("all", "fit"):
+        obj.Cuts = cuts
+    else:
+        obj.Cuts = "file"
+        obj.CutsFile = cuts
+
+
+# --------------------------------------------------------------------------- stage by stage
+
+
+def _stage(upstream_obj, type_name: str, upstream_kind: str, name: str, **values):
+    """Add a fabrication stage feature linked to ``upstream_obj`` and set its properties."""
+    from freecad_workbench.features import stages as _stages
+
+    cls = _stages.STAGES[type_name]
+    ok = is_decomposition(upstream_obj) if cls.LINK == "Decomposition" else \
+        _stages.is_stage(upstream_obj, cls.UPSTREAM[0])
+    if not ok:
+        raise _parameter_error(f"{getattr(upstream_obj, 'Label', repr(upstream_obj))} is not a Tessera "
+                               f"{upstream_kind}")
+    obj = upstream_obj.Document.addObject("App::DocumentObjectGroupPython", name)
+    cls(obj)
+    setattr(obj, cls.LINK, upstream_obj)
+    for prop, value in values.items():
+        setattr(obj, prop, value)
+    for child in upstream_obj.Group:  # the upstream's results are shown by this stage now
+        child.Visibility = False
+    _stage_view(obj)
+    return obj
+
+
+def make_cuts(decomposition_obj, cuts: str = "all", build_volume=(380.0, 284.0, 380.0), adjustments=(),
+              name: str = "Cuts"):
+    """Add the first fabrication stage: cut planes across the skeleton's arms of a Decomposition
+    (not yet computed: ``doc.recompute()``).
+
+    cuts : ``all``, ``fit`` (as few as fit ``build_volume``, x, y, z mm) or a cuts file path
+    adjustments : cuts moved by hand, ``"A-B offset tilt on|off"`` lines (``CutAdjustments``;
+        see :func:`adjust_cut`)
+
+    Returns an ``App::DocumentObjectGroupPython`` (``CutCount``, ``PieceCount``, the cut slabs
+    as children). Raises ``core.errors.ParameterError`` for a bad argument (nothing added).
+    """
+    from core.fabricate import FabricateParams
+
+    from freecad_workbench.features.fabrication import parse_adjustment
+
+    volume = _volume(build_volume)
+    cuts = _cuts_choice(cuts)
+    lines = [str(line) for line in adjustments]
+    adjust = tuple(parse_adjustment(line) for line in lines if line.strip())
+    _checked(lambda: FabricateParams(build_volume=volume, cuts=cuts, adjust=adjust))
+    obj = _stage(decomposition_obj, "Tessera::Cuts", "decomposition", name,
+                 BuildVolume=FreeCAD.Vector(*volume), CutAdjustments=lines)
+    _set_cuts(obj, cuts)
+    return obj
+
+
+def make_connectors(cuts_obj, connector: str = "snap", name: str = "Connectors"):
+    """Add the connector stage after a Cuts object: ``connector`` (``snap``, ``bolt:M3``,
+    ``pin``, ``none``, ...) joined across every enabled cut (``ConnectorsJoined``; the
+    connector solids as children)."""
+    from core.connectors import parse_connector
+
+    _checked(lambda: parse_connector(str(connector)))
+    return _stage(cuts_obj, "Tessera::Connectors", "cuts object (api.make_cuts)", name, Connector=str(connector))
+
+
+def make_labels(connectors_obj, labels: bool = True, label_height: float = 4.0, name: str = "Labels"):
+    """Add the numbering stage after a Connectors object: shells in the Fiedler order, skeleton
+    pieces by the shells they border, numbers ``label_height`` mm high debossed when ``labels``.
+    Its children are the finished parts (``Mesh::Feature``)."""
+    from core.fabricate import FabricateParams
+
+    _checked(lambda: FabricateParams(labels=bool(labels), label_height=float(label_height)))
+    return _stage(connectors_obj, "Tessera::Labels", "connectors object (api.make_connectors)", name,
+                  Labels=bool(labels), LabelHeight=float(label_height))
+
+
+def make_build(labels_obj, build_volume=(380.0, 284.0, 380.0), spacing: float = 3.0, name: str = "Build"):
+    """Add the packing stage after a Labels object: the parts packed into builds of
+    ``build_volume`` (x, y, z mm) ``spacing`` mm apart; children: one group per build of
+    ``App::Link`` copies. Its engine result is the whole fabrication (:func:`fabrication`,
+    :func:`export_fabrication`)."""
+    from core.fabricate import FabricateParams
+
+    volume = _volume(build_volume)
+    _checked(lambda: FabricateParams(build_volume=volume, spacing=spacing))
+    return _stage(labels_obj, "Tessera::Build", "labels object (api.make_labels)", name,
+                  BuildVolume=FreeCAD.Vector(*volume), Spacing=float(spacing))
 
 
 def is_fabrication(obj) -> bool:
@@ -310,9 +420,16 @@ def is_fabrication(obj) -> bool:
 def fabrication(obj):
     """The engine's ``core.fabricate.Fabrication`` of a Fabrication object (cached; computed now
     after reopening a document). Raises ``core.errors.TesseraError`` if it cannot be made."""
-    if not is_fabrication(obj):
-        raise _parameter_error(f"{getattr(obj, 'Label', repr(obj))} is not a Tessera fabrication")
+    if not _exportable(obj):
+        raise _parameter_error(f"{getattr(obj, 'Label', repr(obj))} is not a Tessera fabrication or build")
     return obj.Proxy.core(obj)
+
+
+def _exportable(obj) -> bool:
+    """A Fabrication or a Build: their engine result is a whole ``core.fabricate.Fabrication``."""
+    from freecad_workbench.features.stages import is_stage
+
+    return is_fabrication(obj) or is_stage(obj, "Tessera::Build")
 
 
 def export_fabrication(fab_obj, folder) -> dict:
@@ -326,9 +443,9 @@ def export_fabrication(fab_obj, folder) -> dict:
     """
     from freecad_workbench.features import fabrication as _fab
 
-    if not is_fabrication(fab_obj):
+    if not _exportable(fab_obj):
         raise _parameter_error(f"{getattr(fab_obj, 'Label', repr(fab_obj))} is not a Tessera "
-                               "fabrication")
+                               "fabrication or build")
     folder = os.path.abspath(os.fspath(folder))
     if os.path.exists(folder) and not os.path.isdir(folder):
         raise _parameter_error(f"{folder}: exists and is not a folder; give a folder for the parts")
@@ -357,7 +474,35 @@ def find_fabrications(doc=None) -> list:
     return [o for o in (doc.Objects if doc else []) if is_fabrication(o)]
 
 
-__all__ = ["adjust_cut", "make_tessellation", "apply_edits", "tessellation_editor", "is_tessellation",
+def remove(obj) -> List[str]:
+    """Delete a Tessera feature with everything it generated (parts, cut planes, connectors,
+    builds) and the Tessera features made from it (a Fabrication of a deleted Decomposition could
+    not compute); objects the user put into its groups, and a Tessellation's source mesh (shown
+    again), stay. Returns the labels of the features removed. The GUI's Delete does the same
+    for the generated children."""
+    from freecad_workbench.features.decomposition import remove_tree
+
+    from freecad_workbench.features.stages import is_stage
+
+    def tessera(o) -> bool:
+        return is_tessellation(o) or is_decomposition(o) or is_fabrication(o) or is_stage(o)
+
+    if not tessera(obj):
+        raise _parameter_error(f"{getattr(obj, 'Label', repr(obj))} is not a Tessera feature")
+    removed: List[str] = []
+    for user in list(obj.InList):
+        linked = [getattr(user, p, None) for p in ("Tessellation", "Decomposition", "Cuts", "Connectors", "Labels")]
+        if user.Name != obj.Name and tessera(user) and obj in linked:
+            removed += remove(user)
+    source = getattr(obj, "Source", None) if is_tessellation(obj) else None
+    removed.append(obj.Label)
+    remove_tree(obj)
+    if source is not None:
+        source.Visibility = True
+    return removed
+
+
+__all__ = ["remove", "adjust_cut", "make_cuts", "make_connectors", "make_labels", "make_build", "make_tessellation", "apply_edits", "tessellation_editor", "is_tessellation",
            "find_tessellations", "make_decomposition", "is_decomposition", "decomposition",
            "find_decompositions", "make_fabrication", "is_fabrication", "fabrication",
            "export_fabrication", "find_fabrications"]
@@ -366,7 +511,11 @@ __all__ = ["adjust_cut", "make_tessellation", "apply_edits", "tessellation_edito
 def adjust_cut(fab_obj, cells, offset: float = 0.0, tilt: float = 0.0, enabled: bool = True) -> None:
     """Move the cut across the arm between ``cells`` (two cell indices) by ``offset`` mm along it,
     tilt it ``tilt`` degrees about the surface normal, or switch it off; the fabrication and its
-    parts recompute. The adjustment is kept in the ``CutAdjustments`` property."""
+    parts recompute. The adjustment is kept in the ``CutAdjustments`` property of ``fab_obj``
+    (a Fabrication or a Cuts object)."""
+    if "CutAdjustments" not in getattr(fab_obj, "PropertiesList", ()):
+        raise _parameter_error(f"{getattr(fab_obj, 'Label', repr(fab_obj))} is not a Tessera fabrication or cuts "
+                               "object")
     from freecad_workbench.features.fabrication import format_adjustment, parse_adjustment
 
     line = format_adjustment(cells, offset, tilt, enabled)

@@ -83,6 +83,7 @@ try:
     from core.errors import ParameterError
     from core.models import default_model
     from freecad_workbench import api
+    from freecad_workbench.features.fabrication import placed_mesh
     from freecad_workbench.features.meshconv import freecad_mesh
 
     def manifold(points, facets):
@@ -139,11 +140,15 @@ try:
     bx, by, bz = BUILD_VOLUME
     builds = []
     for build in groups["builds"].Group:
-        pts = np.vstack([np.array([(p.x, p.y, p.z) for p in c.Mesh.Topology[0]])
-                         for c in build.Group])
-        builds.append({"label": build.Label, "copies": sorted(c.PartName for c in build.Group),
+        placed = {c.PartName: placed_mesh(c) for c in build.Group}
+        pts = np.vstack([np.array([(p.x, p.y, p.z) for p in m.Topology[0]]) for m in placed.values()])
+        builds.append({"label": build.Label, "copies": sorted(placed),
+                       "types": sorted({c.TypeId for c in build.Group}),
+                       "linked_to_parts": all(c.LinkedObject in groups["parts"].Group for c in build.Group),
                        "lo": pts.min(axis=0).tolist(), "hi": pts.max(axis=0).tolist(),
-                       "copy_volumes": {c.PartName: c.Mesh.Volume for c in build.Group}})
+                       "linked_names": {c.PartName: c.LinkedObject.PartName for c in build.Group},
+                       "rigid": all(abs(c.LinkPlacement.toMatrix().submatrix(3).determinant() - 1) < 1e-6
+                                    for c in build.Group)})
     out["builds"] = builds
 
     # the tessellation touched: the chain recomputes, nothing changed, so no engine run
@@ -330,7 +335,6 @@ def test_decompose_and_fabricate_headless(built):
     assert fab["builds"] == len(data["builds"]) >= 2 and 0 < fab["density"] < 1
     copies = sorted(n for b in data["builds"] for n in b["copies"])
     assert copies == sorted(labels), "every part is packed exactly once"
-    part_volume = {p["name"]: p["volume"] for p in fab["parts"]}
     bx, by, bz = BUILD_VOLUME
     spans = []
     for b in data["builds"]:
@@ -338,8 +342,9 @@ def test_decompose_and_fabricate_headless(built):
         spans.append((lo[0], hi[0]))
         assert hi[0] - lo[0] <= bx + 0.01 and -0.01 <= lo[1] and hi[1] <= by + 0.01
         assert -0.01 <= lo[2] and hi[2] <= bz + 0.01, b
-        for name, volume in b["copy_volumes"].items():
-            assert volume == pytest.approx(part_volume[name], rel=1e-6)
+        assert b["types"] == ["App::Link"] and b["linked_to_parts"], "copies link to the parts"
+        assert all(k == v for k, v in b["linked_names"].items()) and b["rigid"], \
+            "each copy is its part, moved rigidly"
     assert all(a[1] < b[0] for a, b in zip(spans, spans[1:])), f"builds side by side: {spans}"
 
     assert not data["touched_after"], data["touched_after"]

@@ -203,17 +203,40 @@ def child_key(obj) -> Optional[str]:
     return getattr(obj, CHILD_KEY, None) if CHILD_KEY in obj.PropertiesList else None
 
 
+#: (document, object) names removed by :func:`remove_tree` in this session. FreeCAD defers the
+#: removal of an object that is part of a running recompute and keeps it pending *by name*: a
+#: new object given the same name later is removed at the end of a recompute too. So a name
+#: removed once is never given again (:func:`fresh_name`).
+_REMOVED_NAMES: set = set()
+
+
+def fresh_name(doc, base: str) -> str:
+    """``base`` as an object name, with a suffix if ``doc`` has such an object or had one."""
+    name, k = base, 1
+    while doc.getObject(name) is not None or (doc.Name, name) in _REMOVED_NAMES:
+        k += 1
+        name = f"{base}_{k}"
+    return name
+
+
 def remove_tree(obj) -> None:
     """Remove ``obj`` from its document, with the children of a generated group."""
     doc = obj.Document
-    for child in list(getattr(obj, "Group", []) or []):
-        if child_key(child) is not None:
-            remove_tree(child)
+    remove_generated(obj)
+    _REMOVED_NAMES.add((doc.Name, obj.Name))
     try:
         doc.removeObject(obj.Name)
     except Exception as exc:  # a FreeCAD that refuses removal during a recompute
         FreeCAD.Console.PrintWarning(f"Tessera: could not remove {obj.Label} ({exc}); "
                                      "delete it by hand\n")
+
+
+def remove_generated(obj) -> None:
+    """Remove everything ``obj`` generated (its children with a ``TesseraKey``, recursively),
+    not ``obj`` itself; children the user added stay in the document."""
+    for child in reversed(list(getattr(obj, "Group", []) or [])):  # builds' links before parts
+        if child_key(child) is not None:
+            remove_tree(child)
 
 
 #: One generated child: (key, FreeCAD type, label, fill(child) -> None).
@@ -252,7 +275,7 @@ def sync_children(group, specs: Sequence[ChildSpec], name_prefix: str,
     for key, kind, label, fill in specs:
         child = existing.get(key)
         if child is None:
-            child = doc.addObject(kind, safe_name(f"{name_prefix}_{key}"))
+            child = doc.addObject(kind, fresh_name(doc, safe_name(f"{name_prefix}_{key}")))
             child.Label = label
             _add_string(child, CHILD_KEY, key, "Key of this generated part (do not edit)")
             child.setEditorMode(CHILD_KEY, HIDDEN)

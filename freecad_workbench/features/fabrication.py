@@ -14,7 +14,8 @@ four groups of them:
                ``cut_a``, ..., ``hardware:bolt``), from ``core.connectors.connector_breps``; the
                ``cut_*`` solids (what the connector removes) are hidden
 ``Builds``     one group per build volume (``build_1``, ...), holding a placed copy
-               (``Mesh::Feature``, ``Placement`` from the packing) of each part in it; build
+               (``App::Link`` to the part in Parts, ``LinkPlacement`` from the packing; the mesh
+               is stored once) of each part in it (:func:`placed_mesh`); build
                ``k`` is shifted by ``BuildOffset`` along x so that builds stand side by side next
                to the model
 =============  =================================================================================
@@ -284,9 +285,10 @@ def cut_slab_brep(frame, half_width: float, depth: float, gap: float) -> str:
     return buf.getvalue().decode("utf-8")
 
 
-def connector_frames(fab) -> Dict[int, object]:
-    """The (4, 4) frame of the connector at each joined cut, by cut index (the engine's seat)."""
-    return {i: rec.connector_frame for i, rec in enumerate(fab.cuts)
+def connector_frames(records) -> Dict[int, object]:
+    """The (4, 4) frame of the connector at each joined cut, by cut index (the engine's seat).
+    records : the ``CutRecord`` list of a fabrication (``fab.cuts``)."""
+    return {i: rec.connector_frame for i, rec in enumerate(records)
             if rec.connector == "joined" and rec.connector_frame is not None}
 
 
@@ -326,80 +328,113 @@ def report_of(fab) -> dict:
     return report
 
 
+def part_children(parts, labels, kinds, found: Dict[str, object]) -> list:
+    """Child specs of the parts (``Mesh::Feature``, labelled by name); each filled child is
+    recorded in ``found`` by part name (the builds link to them)."""
+    kind_color = {"shell": SHELL_COLOR, "junction": SKELETON_COLOR}
+    return [(p.name, "Mesh::Feature", p.name,
+             _then_color(_remembered(mesh_fill(p, PartKind=kind, PartLabel=label), found, p.name),
+                         kind_color[kind]))
+            for p, label, kind in zip(parts, labels, kinds)]
+
+
+def cut_plane_children(records, half_width: float, depth: float) -> list:
+    """Child specs of the enabled cuts' slabs (``Part::Feature``, cadquery BREP), with the
+    cut's index, cells, outcome, parts and frame (``CutFrame``, 16 floats, row-major)."""
+    from core.cuts import CUT_GAP
+
+    out = []
+    for i, rec in enumerate(records):
+        if not rec.plane.enabled:
+            continue
+        frame = rec.plane.frame()
+        text = cut_slab_brep(frame, half_width, depth, CUT_GAP)
+        info = {"CutIndex": int(i), "Cells": f"{rec.plane.cells[0]}-{rec.plane.cells[1]}",
+                "Outcome": rec.connector or "cut",
+                "Parts": " ".join(str(p) for p in (rec.parts or ())),
+                "CutFrame": [float(x) for x in frame.ravel()]}
+        out.append((f"cut_{i:03d}", "Part::Feature", f"cut_{i:03d}", _shape_fill(text, info, CUT_COLOR)))
+    return out
+
+
+def connector_children(records, connector: str, names=None) -> list:
+    """Child specs of the connector solids at each joined cut (``Part::Feature``); the
+    ``cut_*`` solids (what a connector removes) hidden. names : part names by index, for
+    records that name their parts by index (before labelling)."""
+    from core.connectors import connector_breps
+
+    out = []
+    for i, frame in sorted(connector_frames(records).items()):
+        rec = records[i]
+        parts = [names[p] if names is not None and isinstance(p, int) else str(p) for p in rec.parts]
+        for name, text in connector_breps(connector, frame).items():
+            clean = name.replace(":", "_")
+            info = {"CutIndex": int(i), "Solid": name, "Parts": " ".join(parts)}
+            rgb = HARDWARE_COLOR if name.startswith("hardware") else CONNECTOR_COLOR
+            out.append((f"cut_{i:03d}_{clean}", "Part::Feature", f"connector_{i:03d}_{clean}",
+                        _shape_fill(text, info, rgb, visible=False if name.startswith("cut_") else None)))
+    return out
+
+
+def build_children(packing, parts, found: Dict[str, object], build_volume, first_x: float,
+                   gap: float, prefix: str) -> list:
+    """Child specs of the builds: one group per build, holding an ``App::Link`` to each part in
+    it (``found``: part name -> its Mesh feature) placed by the packing; build ``k`` is shifted
+    along x to ``first_x + gap + k (x + gap)``, so that builds stand side by side."""
+    import numpy as np
+
+    bx = float(build_volume[0])
+    out = []
+    for k, build in enumerate(packing.builds):
+        shift = np.eye(4)
+        shift[0, 3] = first_x + gap + k * (bx + gap)
+        copies = []
+        for index, transform in build.placements:
+            part = parts[index]
+            placement = FreeCAD.Placement(_matrix(shift @ np.asarray(transform)))
+            copies.append((part.name, "App::Link", f"b{k + 1}_{part.name}",
+                           _link_fill(part, found, placement)))
+        out.append(_group_spec(f"build_{k + 1}", f"build_{k + 1}", copies, f"{prefix}_b{k + 1}"))
+    return out
+
+
+def set_build_results(obj, fab) -> None:
+    """The packing's results: ``BuildCount``, ``Density``, ``BuildDensities``."""
+    bx, by, bz = fab.params.build_volume
+    n_builds = len(fab.packing.builds)
+    total = float(sum(p.volume for p in fab.parts))
+    obj.BuildCount = n_builds
+    obj.Density = total / (n_builds * bx * by * bz) if n_builds else 0.0
+    obj.BuildDensities = [float(b.density) for b in fab.packing.builds]
+
+
 def publish(obj, fab, seconds: float) -> None:
     """Write a fabrication's parts, cut planes, connectors and builds (children) and results
     (properties) into ``obj``."""
     import numpy as np
 
-    from core.cuts import CUT_GAP
-    from core.connectors import connector_breps
-
     prefix = obj.Name
     dec = fab.decomposition
-    kind_color = {"shell": SHELL_COLOR, "junction": SKELETON_COLOR}
-
-    parts = [(p.name, "Mesh::Feature", p.name,
-              _then_color(mesh_fill(p, PartKind=kind, PartLabel=label), kind_color[kind]))
-             for p, label, kind in zip(fab.parts, fab.labels, fab.kinds)]
-
-    half_width, depth = fab.cut_half_width, dec.params.depth
-    cuts = []
-    for i, rec in enumerate(fab.cuts):
-        if not rec.plane.enabled:
-            continue
-        text = cut_slab_brep(rec.plane.frame(), half_width, depth, CUT_GAP)
-        info = {"CutIndex": int(i), "Cells": f"{rec.plane.cells[0]}-{rec.plane.cells[1]}",
-                "Outcome": rec.connector or "cut", "Parts": " ".join(rec.parts or ())}
-        cuts.append((f"cut_{i:03d}", "Part::Feature", f"cut_{i:03d}",
-                     _shape_fill(text, info, CUT_COLOR)))
-
-    connectors = []
-    for i, frame in sorted(connector_frames(fab).items()):
-        rec = fab.cuts[i]
-        for name, text in connector_breps(fab.params.connector, frame).items():
-            clean = name.replace(":", "_")
-            info = {"CutIndex": int(i), "Solid": name, "Parts": " ".join(rec.parts)}
-            rgb = HARDWARE_COLOR if name.startswith("hardware") else CONNECTOR_COLOR
-            connectors.append((f"cut_{i:03d}_{clean}", "Part::Feature",
-                               f"connector_{i:03d}_{clean}",
-                               _shape_fill(text, info, rgb,
-                                           visible=False if name.startswith("cut_") else None)))
-
-    bx, by, bz = fab.params.build_volume
-    model_x = float(np.max(dec.layout.vertices[:, 0]))
-    gap = mm(obj.BuildOffset)
-    builds = []
-    for k, build in enumerate(fab.packing.builds):
-        shift = np.eye(4)
-        shift[0, 3] = model_x + gap + k * (bx + gap)
-        copies = []
-        for index, transform in build.placements:
-            part = fab.parts[index]
-            placement = FreeCAD.Placement(_matrix(shift @ np.asarray(transform)))
-            copies.append((part.name, "Mesh::Feature", f"b{k + 1}_{part.name}",
-                           _placed_fill(part, placement, kind_color[fab.kinds[index]])))
-        builds.append(_group_spec(f"build_{k + 1}", f"build_{k + 1}", copies,
-                                  f"{prefix}_b{k + 1}"))
-
+    found: Dict[str, object] = {}  # part name -> its Mesh feature, for the builds' links
+    first_x = float(np.max(dec.layout.vertices[:, 0]))
     groups = [
-        _group_spec("parts", "Parts", parts, f"{prefix}_p"),
-        _group_spec("cuts", "CutPlanes", cuts, f"{prefix}_c"),
-        _group_spec("connectors", "Connectors", connectors, f"{prefix}_k"),
-        _group_spec("builds", "Builds", builds, f"{prefix}_b"),
+        _group_spec("parts", "Parts", part_children(fab.parts, fab.labels, fab.kinds, found), f"{prefix}_p"),
+        _group_spec("cuts", "CutPlanes", cut_plane_children(fab.cuts, fab.cut_half_width, dec.params.depth),
+                    f"{prefix}_c"),
+        _group_spec("connectors", "Connectors", connector_children(fab.cuts, fab.params.connector),
+                    f"{prefix}_k"),
+        _group_spec("builds", "Builds", build_children(fab.packing, fab.parts, found, fab.params.build_volume,
+                                                       first_x, mm(obj.BuildOffset), prefix), f"{prefix}_b"),
     ]
     sync_children(obj, groups, prefix)
 
     report = report_of(fab)
-    total = float(sum(p.volume for p in fab.parts))
-    n_builds = len(fab.packing.builds)
     obj.PartCount = len(fab.parts)
     obj.ShellCount = fab.kinds.count("shell")
     obj.JunctionCount = fab.kinds.count("junction")
     obj.CutCount = sum(1 for rec in fab.cuts if rec.plane.enabled)
     obj.ConnectorsJoined = report["connectors_joined"]
-    obj.BuildCount = n_builds
-    obj.Density = total / (n_builds * bx * by * bz) if n_builds else 0.0
-    obj.BuildDensities = [float(b.density) for b in fab.packing.builds]
+    set_build_results(obj, fab)
     obj.Report = json.dumps(report, default=float)
     obj.Seconds = float(seconds)
     obj.Status = ok_status(obj) + f", in {seconds:.1f} s"
@@ -413,15 +448,33 @@ def _then_color(fill, rgb):
     return run
 
 
-def _placed_fill(part, placement, rgb):
-    fill = mesh_fill(part)
-
+def _remembered(fill, found: Dict[str, object], name: str):
+    """``fill``, which also records the filled child in ``found[name]``."""
     def run(child) -> None:
         fill(child)
-        child.Placement = placement
-        set_color(child, rgb)
+        found[name] = child
 
     return run
+
+
+def _link_fill(part, part_objects: Dict[str, object], placement):
+    """A placed copy in a build: an ``App::Link`` to the part's Mesh feature (the mesh is stored
+    once, in Parts), with the packing's placement and the part's info properties."""
+    def run(child) -> None:
+        target = part_objects[part.name]
+        if child.LinkedObject is not target:
+            child.LinkedObject = target
+        child.LinkPlacement = placement
+        set_info(child, PartName=str(part.name), PartCell=int(part.cell), PartVolume=float(part.volume))
+
+    return run
+
+
+def placed_mesh(copy):
+    """The mesh of a build's placed copy (``App::Link``) in document coordinates."""
+    mesh = copy.LinkedObject.Mesh.copy()
+    mesh.transform(copy.LinkPlacement.toMatrix())
+    return mesh
 
 
 def export(obj, folder: str) -> dict:
@@ -440,4 +493,4 @@ def is_fabrication(obj) -> bool:
 
 
 __all__ = ["TYPE", "Fabrication", "PROPERTIES", "CUT_MODES", "fabricate_params", "export",
-           "is_fabrication", "report_of", "connector_frames", "cut_slab_brep"]
+           "is_fabrication", "report_of", "connector_frames", "cut_slab_brep", "placed_mesh"]

@@ -2,7 +2,8 @@
 
 A document built in ``freecadcmd`` or a script has no view provider proxies (they are attached
 only when ``FreeCAD.GuiUp``). When such a document is opened in the GUI, this observer gives its
-Tessellation objects their view provider, so they show their cell colours; objects that already
+Tessellation objects their view provider, so they show their cell colours (and Decomposition
+and Fabrication objects theirs: icon, delete with their parts); objects that already
 have one (documents saved by the GUI) are left alone.
 
 FreeCAD 0.20's Python document observers get no "restore finished" signal (1.x adds
@@ -46,9 +47,10 @@ def _attach(name: str, polls: int) -> None:
             _later(name, polls + 1)
         return
     try:
-        from freecad_workbench.gui.view_tessellation import attach_missing
+        from freecad_workbench.gui import view_stage, view_tessellation
 
-        attach_missing(doc)
+        view_tessellation.attach_missing(doc)
+        view_stage.attach_missing(doc)
     except Exception as exc:
         FreeCAD.Console.PrintWarning(f"Tessera: could not attach view providers in {name}: "
                                      f"{exc}\n")
