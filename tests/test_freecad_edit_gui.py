@@ -254,7 +254,7 @@ def test_commands_have_their_own_icons_and_edit_is_registered():
     assert "Tessera_Edit" in ast.literal_eval(values["TOOLBAR"])
     assert "Tessera_Edit" in ast.literal_eval(values["MENU"])
     for name in ("Tessera_Edit", "Tessera_Decompose", "Tessera_Fabricate",
-                 "Tessera_ExportParts"):
+                 "Tessera_MoveCut", "Tessera_ExportParts"):
         path = Path(paths.icon(name))
         assert path.is_file(), f"{name} has no icon"
         root = ET.parse(path).getroot()

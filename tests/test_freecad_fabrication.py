@@ -274,7 +274,7 @@ def test_static_commands_and_choices():
               if isinstance(t, ast.Name)}
     commands = {k.value for k in values["COMMANDS"].keys}
     toolbar = ast.literal_eval(values["TOOLBAR"])
-    for name in ("Tessera_Decompose", "Tessera_Fabricate", "Tessera_ExportParts"):
+    for name in ("Tessera_Decompose", "Tessera_Fabricate", "Tessera_MoveCut", "Tessera_ExportParts"):
         assert name in commands and name in toolbar and name in ast.literal_eval(values["MENU"])
     # the features' defaults are the engine's
     feat = (ROOT / "freecad_workbench" / "features" / "decomposition.py").read_text()
@@ -514,6 +514,45 @@ def run():
         FreeCADGui.updateGui()
         view.saveImage(IMAGE_PATH, 800, 600, "White")
         result["image"] = os.path.isfile(IMAGE_PATH)
+
+        # drag a cut plane along its arm (the panel's dragger, as a mouse drag moves it)
+        import numpy as np
+        from freecad_workbench.gui import task_cut
+        cuts_group = [g for g in fab.Group if g.TesseraKey == "cuts"][0]
+        slab = [c for c in cuts_group.Group if c.Outcome == "joined"][0]
+        cells, frame0 = slab.Cells, list(slab.CutFrame)
+        FreeCADGui.Selection.clearSelection()
+        FreeCADGui.Selection.addSelection(slab)
+        result["move_active"] = active("Tessera_MoveCut")
+        FreeCADGui.runCommand("Tessera_MoveCut")
+        panel = task_cut.current()
+        result["move_panel"] = panel is not None and panel._dragger is not None
+        runs_before = fab.Runs
+        panel._dragger.translation.setValue(2.0 / panel.scale, 0.0, 0.0)  # what a drag does
+        FreeCADGui.updateGui()
+        result["dragged"] = [panel.moved, panel.offset.value(),
+                             (slab.Placement.Base - panel.original_placement.Base).Length]
+        panel.accept()
+        FreeCADGui.updateGui()
+        result["after_move"] = {"adjustments": list(fab.CutAdjustments), "status": fab.Status,
+                                "runs": fab.Runs - runs_before, "panel_closed": task_cut.current() is None}
+        moved = [c for c in cuts_group.Group if c.Cells == cells]
+        if moved:
+            f0, f1 = np.array(frame0).reshape(4, 4), np.array(moved[0].CutFrame).reshape(4, 4)
+            result["after_move"]["shift"] = float(np.dot(f1[:3, 3] - f0[:3, 3], f0[:3, 2]))
+        result["undo_after_move"] = list(doc.UndoNames)
+
+        # delete the fabrication in the tree: its generated parts go with it
+        prefix = fab.Name
+        before = len(doc.Objects)
+        FreeCADGui.Selection.clearSelection()
+        FreeCADGui.Selection.addSelection(fab)
+        FreeCADGui.runCommand("Std_Delete")
+        FreeCADGui.updateGui()
+        result["after_delete"] = {"objects": [before, len(doc.Objects)],
+                                  "fab_left": doc.getObject(prefix) is not None,
+                                  "generated_left": sum(1 for o in doc.Objects if o.Name.startswith(prefix)),
+                                  "decomposition_kept": doc.getObject(dec.Name) is not None}
     except Exception:
         result["error"] = traceback.format_exc()
     finally:
@@ -555,6 +594,22 @@ def test_gui_commands_decompose_fabricate_export(tmp_path: Path):
     for name in ("parts", "builds", "parts.csv", "report.json", "assembly.md"):
         assert name in result["export_files"], result["export_files"]
     assert result["image"]
+
+    # the cut plane dragged 2 mm along its arm: the preview moves, OK stores and recomputes
+    assert result["move_active"] is not False and result["move_panel"], result
+    moved, offset, shown = result["dragged"]
+    assert moved == pytest.approx(2.0, abs=1e-4) and offset == pytest.approx(2.0, abs=0.01)
+    assert shown == pytest.approx(2.0, abs=1e-4), "the slab's preview moved with the dragger"
+    after = result["after_move"]
+    assert after["panel_closed"] and after["runs"] == 1 and after["status"].startswith("ok: "), after
+    assert len(after["adjustments"]) == 1 and float(after["adjustments"][0].split()[1]) == pytest.approx(2.0), after
+    assert 1.0 <= after["shift"] <= 3.0, f"the cut moved {after['shift']} mm along its arm"
+    assert "Tessera Move cut plane" in result["undo_after_move"]
+
+    # Delete in the GUI takes the generated parts along, keeps the decomposition
+    gone = result["after_delete"]
+    assert not gone["fab_left"] and gone["generated_left"] == 0 and gone["decomposition_kept"], gone
+
     assert not _tessera_errors(run.stdout), run.stdout
     assert not [line for line in run.stdout.splitlines()
                 if line.startswith("Tessera: ") and "failed" in line], run.stdout

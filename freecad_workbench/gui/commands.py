@@ -242,6 +242,39 @@ class FabricateCommand:
             _report_failure("Fabricate", exc)
 
 
+class MoveCutCommand:
+    """Drag the selected cut plane along its arm (the Move cut plane task panel)."""
+
+    def GetResources(self) -> Dict[str, str]:
+        return {
+            "Pixmap": _icon("Tessera_MoveCut"),
+            "MenuText": "Move cut plane",
+            "ToolTip": "Slide the selected cut plane (under a Fabrication's CutPlanes or a Cuts object) along "
+                       "its arm by dragging it in the 3D view, tilt it or switch it off; the parts follow",
+        }
+
+    def IsActive(self) -> bool:
+        try:
+            from freecad_workbench.gui.task_cut import is_cut_slab
+
+            return FreeCAD.ActiveDocument is not None and bool(_selected(is_cut_slab)) and \
+                FreeCADGui.Control.activeDialog() is False
+        except Exception:
+            return False
+
+    def Activated(self) -> None:
+        try:
+            from freecad_workbench.gui import task_cut
+
+            found = _selected(task_cut.is_cut_slab)
+            if not found:
+                FreeCAD.Console.PrintError("Tessera: select a cut plane (under CutPlanes) to move\n")
+                return
+            task_cut.show(found[0])
+        except Exception as exc:
+            _report_failure("Move cut plane", exc)
+
+
 class ExportPartsCommand:
     """Write the selected Fabrication's files (STL parts, 3MF builds, lists) into a folder."""
 
@@ -290,14 +323,17 @@ COMMANDS: Dict[str, type] = {
     "Tessera_Decompose": DecomposeCommand,
     "Tessera_Fabricate": FabricateCommand,
     "Tessera_ExportParts": ExportPartsCommand,
+    "Tessera_MoveCut": MoveCutCommand,
     "Tessera_About": AboutCommand,
 }
 
 #: Commands shown in the workbench toolbar and menu, in order (``"Separator"`` allowed).
 TOOLBAR: List[str] = ["Tessera_Tessellate", "Tessera_Edit", "Tessera_Decompose",
-                      "Tessera_Fabricate", "Tessera_ExportParts", "Separator", "Tessera_About"]
+                      "Tessera_Fabricate", "Tessera_MoveCut", "Tessera_ExportParts", "Separator",
+                      "Tessera_About"]
 MENU: List[str] = ["Tessera_Tessellate", "Tessera_Edit", "Tessera_Decompose",
-                   "Tessera_Fabricate", "Tessera_ExportParts", "Separator", "Tessera_About"]
+                   "Tessera_Fabricate", "Tessera_MoveCut", "Tessera_ExportParts", "Separator",
+                   "Tessera_About"]
 
 
 def register() -> List[str]:

@@ -49,8 +49,6 @@ class ViewProviderStage(Stateless):
         return True
 
     def setupContextMenu(self, vobj, menu) -> None:
-        from freecad_workbench import api
-
         if "CutAdjustments" not in vobj.Object.PropertiesList:  # a Fabrication or Cuts
             return
         from PySide import QtGui
