@@ -553,6 +553,39 @@ def run():
                                   "fab_left": doc.getObject(prefix) is not None,
                                   "generated_left": sum(1 for o in doc.Objects if o.Name.startswith(prefix)),
                                   "decomposition_kept": doc.getObject(dec.Name) is not None}
+
+        # cancel a long growth from FreeCAD's progress indicator: Esc, then Yes to "Abort?"
+        import time
+        closer.stop()  # it would answer No
+        seen = {"polls": 0}
+
+        def answer_yes():
+            box = QtGui.QApplication.activeModalWidget()
+            if box is None:
+                seen["polls"] += 1
+                if seen["polls"] < 300:
+                    QtCore.QTimer.singleShot(50, answer_yes)
+                return
+            seen["question"] = [box.windowTitle(), box.text() if hasattr(box, "text") else ""]
+            yes = box.button(QtGui.QMessageBox.Yes) if hasattr(box, "button") else None
+            yes.click() if yes is not None else box.accept()
+
+        def press_escape():
+            seen["escape_at"] = time.time() - t0
+            target = QtGui.QApplication.focusWidget() or FreeCADGui.getMainWindow()
+            QtGui.QApplication.postEvent(target, QtGui.QKeyEvent(QtCore.QEvent.KeyPress, QtCore.Qt.Key_Escape,
+                                                                 QtCore.Qt.NoModifier))
+            QtCore.QTimer.singleShot(50, answer_yes)
+
+        cells_before = tess.CellCount
+        tess.Backend = "numpy"
+        tess.Cells = 200
+        t0 = time.time()
+        QtCore.QTimer.singleShot(1500, press_escape)
+        doc.recompute()
+        seen.update(seconds=time.time() - t0, status=tess.Status, cells=[cells_before, tess.CellCount])
+        result["cancel"] = seen
+        closer.start(200)
     except Exception:
         result["error"] = traceback.format_exc()
     finally:
@@ -609,6 +642,12 @@ def test_gui_commands_decompose_fabricate_export(tmp_path: Path):
     # Delete in the GUI takes the generated parts along, keeps the decomposition
     gone = result["after_delete"]
     assert not gone["fab_left"] and gone["generated_left"] == 0 and gone["decomposition_kept"], gone
+
+    # Esc during a long growth, Yes to FreeCAD's question: cancelled, the last cells kept
+    cancel = result["cancel"]
+    assert "question" in cancel and "Cancel" in cancel["question"][1], cancel
+    assert cancel["status"].startswith("error: cancelled by the user"), cancel
+    assert cancel["cells"][1] == cancel["cells"][0], "the tessellation keeps its last cells"
 
     assert not _tessera_errors(run.stdout), run.stdout
     assert not [line for line in run.stdout.splitlines()

@@ -126,18 +126,22 @@ class StageProgress:
     """Context manager and ``core`` stage-progress callback ``(fraction, message)``.
 
     Drives ``FreeCAD.Base.ProgressIndicator`` when this FreeCAD has it (a busy indicator in the
-    GUI's status bar, where Esc cancels; a console sequencer headless), logs every stage, and
-    prints stage lines to the Report view once the run has taken ``quiet_s`` seconds. A cancel
-    becomes a :class:`core.errors.TesseraError`.
+    GUI's status bar; a console sequencer headless), logs every stage, prints stage lines to the
+    Report view once the run has taken ``quiet_s`` seconds, and in the GUI lets Esc cancel
+    (``feedback.GuiCancel``). A cancel becomes a :class:`core.errors.TesseraError`.
     """
 
     def __init__(self, label: str, quiet_s: float = 2.0) -> None:
+        from freecad_workbench.features.feedback import GuiCancel
+
         self.label, self.quiet_s = label, quiet_s
         self.bar = None
         self.t0 = time.perf_counter()
+        self.cancel = GuiCancel(label)
 
     def __enter__(self) -> "StageProgress":
         self.t0 = time.perf_counter()
+        self.cancel.__enter__()
         indicator = getattr(FreeCAD.Base, "ProgressIndicator", None)
         if indicator is not None:
             try:
@@ -155,6 +159,7 @@ class StageProgress:
                 from core.errors import TesseraError
 
                 raise TesseraError(f"cancelled by the user while {message}") from exc
+        self.cancel.check(message)
         elapsed = time.perf_counter() - self.t0
         line = f"{self.label}: {100 * float(fraction):3.0f}% {message}, {elapsed:.0f} s\n"
         if elapsed >= self.quiet_s:
@@ -163,6 +168,7 @@ class StageProgress:
             FreeCAD.Console.PrintLog(line)
 
     def __exit__(self, *exc) -> None:
+        self.cancel.__exit__()
         if self.bar is not None:
             try:
                 self.bar.stop()
