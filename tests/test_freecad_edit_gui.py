@@ -390,6 +390,23 @@ def run():
         panel.undo()
         editor = api.tessellation_editor(tess)
         result["frozen_after_undo"] = [c for c in editor.cell_ids if editor.cells[c].frozen]
+        # move by dragging: press on a cell at the centre, release 40 px to the right
+        panel.set_mode("move")
+        editor = api.tessellation_editor(tess)
+        start_point = panel.point_at(position)
+        end_pos = (position[0] + 40, position[1])
+        end_point = panel.point_at(end_pos)
+        result["drag_points"] = [start_point is not None, end_point is not None]
+        history_before = len(tess.EditHistory)
+        panel.on_mouse({"Type": "SoMouseButtonEvent", "Button": "BUTTON1", "State": "DOWN", "Position": position})
+        pump(0.3)
+        panel.on_mouse({"Type": "SoMouseButtonEvent", "Button": "BUTTON1", "State": "UP", "Position": end_pos})
+        pump(0.5)
+        result["drag_last"] = panel.last
+        result["drag_history"] = [history_before, len(tess.EditHistory)]
+        if tess.EditHistory:
+            result["drag_op"] = json.loads(tess.EditHistory[-1])
+        panel.undo()
         # an error keeps the panel open: remove a cell that does not exist
         print("TESSERA-EDIT-ERROR-BEGIN", flush=True)
         result["bad_op"] = panel.apply({"op": "remove", "cell": 99999})
@@ -489,6 +506,12 @@ def test_gui_edit_panel_insert_then_decompose_and_fabricate(tmp_path: Path):
     assert len(result["frozen_after_click"]) == 1, result
     assert result["last_after_click"]["op"] == "freeze"
     assert result["frozen_after_undo"] == []
+
+    # a drag in move mode moves the pressed cell's seed to where the mouse is released
+    assert result["drag_points"] == [True, True], "both ends of the drag on the vase"
+    assert result["drag_last"]["op"] == "move", result["drag_last"]
+    assert result["drag_history"][1] == result["drag_history"][0] + 1
+    assert result["drag_op"]["op"] == "move"
 
     # an error: one line in the Report view, the panel stays open, nothing changes
     assert result["bad_op"] is None and result["panel_open_after_error"]

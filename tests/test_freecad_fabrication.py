@@ -51,7 +51,14 @@ def dec_state(dec):
             "skeletons": dec.SkeletonCount, "total": float(dec.TotalVolume),
             "shell_volume": float(dec.ShellVolume), "skeleton_volume": float(dec.SkeletonVolume),
             "skin": float(dec.SolidSkinVolume), "report": json.loads(dec.Report or "{}"),
-            "parts": [mesh_state(c) for c in dec.Group], "state": list(dec.State)}
+            "parts": [mesh_state(c) for c in dec.Group if c.TypeId == "Mesh::Feature"],
+            "profile": profile_state(dec), "state": list(dec.State)}
+
+def profile_state(dec):
+    groups = [c for c in dec.Group if getattr(c, "TesseraKey", "") == "inlay_profile"]
+    return {c.Label: {"valid": c.Shape.isValid(), "volume": c.Shape.Volume,
+                      "z": [c.Shape.BoundBox.ZMin, c.Shape.BoundBox.ZMax]}
+            for g in groups for c in g.Group}
 
 def fab_state(fab, shapes=True):
     groups = children(fab)
@@ -300,6 +307,14 @@ def test_decompose_and_fabricate_headless(built):
     assert dec["status"].startswith("ok: 12 shells"), dec["status"]
     assert dec["runs"] == 1 and fab["runs"] == 1
     _check_parts(dec["parts"], "decomposition")
+    # the inlay-step profile: cadquery solids; the section's area x 10 mm, as the parameters make it
+    profile = dec["profile"]
+    assert set(profile) == {"profile_skeleton", "profile_shell_left", "profile_shell_right"}, profile
+    assert all(p["valid"] for p in profile.values())
+    h, t, c, r, i = 2.0, 1.0, 0.4, 1.0, 1.5  # the defaults: border 4, shell 1, clearance 0.4, rise 1, inlay 1.5
+    assert profile["profile_skeleton"]["volume"] == pytest.approx(10 * 2 * (h * (t + c) + (h + i) * r + (h + 2 * i) * r))
+    z0, z1 = profile["profile_skeleton"]["z"]
+    assert z1 - z0 == pytest.approx(t + c + 2 * r) and profile["profile_shell_left"]["z"][1] == pytest.approx(z1)
     assert len(dec["parts"]) == dec["shells"] + dec["skeletons"] == 12 + dec["skeletons"]
     assert sorted(p["name"] for p in dec["parts"] if p["name"].startswith("shell_")) == \
         [f"shell_{k:03d}" for k in range(12)]
@@ -366,6 +381,8 @@ def test_upstream_changes_recompute_the_chain(built):
     assert dec2["shell_volume"] > 1.1 * dec["shell_volume"]
     assert dec2["skin"] > 1.1 * dec["skin"]
     _check_parts(dec2["parts"], "decomposition after Shell = 1.2")
+    z0, z1 = dec2["profile"]["profile_skeleton"]["z"]
+    assert z1 - z0 == pytest.approx(1.2 + 0.4 + 2 * 1.0), "the inlay profile follows Shell"
     _check_parts(fab2["parts"], "fabrication after Shell = 1.2")
     old = {p["name"]: p["volume"] for p in data["fab"]["parts"]}
     new = {p["name"]: p["volume"] for p in fab2["parts"]}

@@ -436,7 +436,7 @@ class Decomposition(CachedStage):
 
     def children_present(self, obj) -> bool:
         keys = {child_key(c) for c in obj.Group}
-        return len(keys - {None}) == obj.ShellCount + obj.SkeletonCount > 0
+        return len(keys - {None, PROFILE_KEY}) == obj.ShellCount + obj.SkeletonCount > 0
 
     def compute(self, obj, key: str, publish_results: bool):
         from core.decompose import decompose
@@ -479,6 +479,7 @@ def publish(obj, dec, seconds: float) -> None:
     # a fabrication made from these parts shows its own: new parts stay hidden then
     downstream = any(getattr(getattr(o, "Proxy", None), "Type", "") == "Tessera::Fabrication"
                      for o in obj.InList)
+    specs.append(_profile_spec(obj, dec))
     sync_children(obj, specs, obj.Name, new_visible=not downstream)
     volumes = report["volumes_mm3"]
     obj.ShellCount = len(dec.shells)
@@ -498,6 +499,45 @@ def publish(obj, dec, seconds: float) -> None:
             f"Tessera: {obj.Label}: the gap under some shells is {gap:.2f} mm, not "
             f"{dec.params.clearance:g} mm: the surface turns there more sharply than the inlay "
             "can follow (see Report)\n")
+
+
+PROFILE_KEY = "inlay_profile"
+
+
+def _profile_spec(obj, dec) -> ChildSpec:
+    """The ``InlayProfile`` group: the staircase's section across a border, extruded and made by
+    cadquery (``features.profile``), standing beside the model with its surface line at the
+    model's top and the depth downwards."""
+    from freecad_workbench.features.profile import EXTRUSION, SHELL_SHOWN, profile_breps
+
+    params = dec.params
+    lo, hi = dec.layout.vertices.min(axis=0), dec.layout.vertices.max(axis=0)
+    width = params.border / 2 + params.reach + SHELL_SHOWN
+    # section x -> world x, section y (up) -> world z, extrusion -> world -y
+    place = FreeCAD.Placement(FreeCAD.Vector(float(lo[0]) - 10.0 - width, float(lo[1]) - 10.0 + EXTRUSION,
+                                             float(hi[2])), FreeCAD.Rotation(FreeCAD.Vector(1, 0, 0), 90))
+    solids = []
+    for name, text in profile_breps(params).items():
+        rgb = SKELETON_COLOR if name == "skeleton" else SHELL_COLOR
+        solids.append((f"profile_{name}", "Part::Feature", f"profile_{name}", _placed_shape(text, place, rgb)))
+
+    def fill(group) -> None:
+        sync_children(group, solids, f"{obj.Name}_profile")
+
+    return (PROFILE_KEY, "App::DocumentObjectGroup", "InlayProfile", fill)
+
+
+def _placed_shape(text: str, placement, rgb) -> Callable:
+    def fill(child) -> None:
+        import Part
+
+        shape = Part.Shape()
+        shape.importBrepFromString(text)
+        shape.Placement = placement
+        child.Shape = shape
+        set_color(child, rgb)
+
+    return fill
 
 
 def _colored(fill: Callable, rgb) -> Callable:

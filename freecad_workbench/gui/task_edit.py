@@ -44,7 +44,7 @@ MODES = ("insert", "remove", "move", "merge", "freeze", "seed_line", "seed_ring"
 HINTS = {
     "insert": "Click on the model: a new cell grows from there.",
     "remove": "Click a cell to remove it.",
-    "move": "Click a cell, then the point its seed moves to.",
+    "move": "Drag a cell to where its seed moves (or click the cell, then the point).",
     "merge": "Click a cell, then a neighbouring cell to merge them.",
     "freeze": "Click a cell to freeze it (or unfreeze a frozen one).",
     "seed_line": "Click points along a line, then Apply: one cell along the line.",
@@ -52,6 +52,9 @@ HINTS = {
     "paint": "Click to paint vertices within the brush radius, then Apply: one cell.",
     "relax": "Click a cell to relax it, or Apply to relax all cells.",
 }
+
+#: A release this many pixels (or more) from its press is a drag (move mode).
+DRAG_PIXELS = 4
 
 #: Modes that collect picks and need *Apply*.
 COLLECTING = ("seed_line", "paint")
@@ -492,11 +495,21 @@ class EditTaskPanel:
         from PySide import QtCore
 
         QtCore.QTimer.singleShot(0, self._deselect)  # FreeCAD selects on press or release
-        if event.get("State") != "DOWN":
-            return
         if event.get("CtrlDown") or event.get("ShiftDown") or event.get("AltDown"):
             return
-        point = self.point_at(event.get("Position", (0, 0)))
+        position = event.get("Position", (0, 0))
+        if event.get("State") == "UP":
+            # move mode: a release away from the press ends a drag, as a second click would
+            down, self._pressed_at = getattr(self, "_pressed_at", None), None
+            if down is None or self.current_mode() != "move" or "cell" not in self.state:
+                return
+            if abs(position[0] - down[0]) + abs(position[1] - down[1]) <= DRAG_PIXELS:
+                return
+        elif event.get("State") == "DOWN":
+            self._pressed_at = tuple(position)
+        else:
+            return
+        point = self.point_at(position)
         if point is None:
             return
         QtCore.QTimer.singleShot(0, lambda: self.handle_pick(point))
