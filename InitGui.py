@@ -31,6 +31,15 @@ class TesseraWorkbench(FreeCADGui.Workbench):
             import FreeCAD
 
             FreeCAD.Console.PrintWarning(f"Tessera: document observer not installed: {exc}\n")
+        # Esc cancels long runs (features import no GUI, so the GUI hands them the watch).
+        try:
+            from freecad_workbench.gui import cancel
+
+            cancel.install()
+        except Exception as exc:
+            import FreeCAD
+
+            FreeCAD.Console.PrintWarning(f"Tessera: Esc will not cancel long runs: {exc}\n")
         # Edit > Preferences > Tessera, available before the workbench is first activated.
         try:
             from freecad_workbench.gui import preferences

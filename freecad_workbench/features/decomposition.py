@@ -128,16 +128,16 @@ class StageProgress:
     Drives ``FreeCAD.Base.ProgressIndicator`` when this FreeCAD has it (a busy indicator in the
     GUI's status bar; a console sequencer headless), logs every stage, prints stage lines to the
     Report view once the run has taken ``quiet_s`` seconds, and in the GUI lets Esc cancel
-    (``feedback.GuiCancel``). A cancel becomes a :class:`core.errors.TesseraError`.
+    (``feedback.cancel_watch``). A cancel becomes a :class:`core.errors.TesseraError`.
     """
 
     def __init__(self, label: str, quiet_s: float = 2.0) -> None:
-        from freecad_workbench.features.feedback import GuiCancel
+        from freecad_workbench.features.feedback import cancel_watch
 
         self.label, self.quiet_s = label, quiet_s
         self.bar = None
         self.t0 = time.perf_counter()
-        self.cancel = GuiCancel(label)
+        self.cancel = cancel_watch(label)
 
     def __enter__(self) -> "StageProgress":
         self.t0 = time.perf_counter()

@@ -4,9 +4,10 @@
   called every few growth steps). It drives ``FreeCAD.Base.ProgressIndicator`` when this FreeCAD
   has it (busy indicator in the GUI's status bar; a console sequencer headless) and prints a
   progress line to the Report view at most once a second after the first two seconds.
-- :class:`GuiCancel` makes a long run cancellable in the GUI. Inside ``doc.recompute()`` FreeCAD
+- :func:`cancel_watch` makes a long run cancellable in the GUI (``gui.cancel.EscapeCancel``,
+  installed at GUI start-up: features import no GUI module). Inside ``doc.recompute()`` FreeCAD
   0.20 runs its own progress sequencer, and an indicator started by a feature's ``execute`` is
-  nested in it and inert: it processes no events, so Esc never reaches it. GuiCancel therefore
+  nested in it and inert: it processes no events, so Esc never reaches it. EscapeCancel therefore
   lets Qt process events itself (at most every 0.15 s: the window repaints, the status bar shows
   the progress) with an event filter that catches Esc (installed last, so it sees the key before
   FreeCAD's own filter) and asks "Cancel ...?". A confirmed cancel becomes a
@@ -51,79 +52,36 @@ def install_console_logging() -> None:
     logger.propagate = False  # no second copy on stderr through logging's last resort
 
 
-class GuiCancel:
-    """Esc cancels: call :meth:`check` often (it returns at once between polls); raises
-    TesseraError("cancelled by the user ...") when the user pressed Esc and confirmed. Does
-    nothing without the GUI. Use as a context manager around the run."""
-
-    POLL_S = 0.15
+class _NoCancel:
+    """Headless: nothing to cancel from."""
 
     def __init__(self, label: str) -> None:
         self.label = label
-        self.pressed = False
-        self.filter = None
-        self.last = 0.0
 
-    def __enter__(self) -> "GuiCancel":
-        if not FreeCAD.GuiUp:
-            return self
-        try:
-            from PySide import QtCore, QtGui
-
-            watch = self
-
-            class EscapeFilter(QtCore.QObject):
-                def eventFilter(self, obj, event):  # noqa: N802 - Qt's name
-                    if event.type() == QtCore.QEvent.KeyPress and event.key() == QtCore.Qt.Key_Escape:
-                        watch.pressed = True
-                        return True
-                    return False
-
-            self.filter = EscapeFilter()
-            QtGui.QApplication.instance().installEventFilter(self.filter)
-        except Exception:
-            self.filter = None
+    def __enter__(self) -> "_NoCancel":
         return self
 
     def check(self, message: str) -> None:
-        """Let the GUI breathe; raise TesseraError when the user cancelled."""
-        if self.filter is None:
-            return
-        now = time.perf_counter()
-        if now - self.last < self.POLL_S:
-            return
-        self.last = now
-        from PySide import QtGui
-
-        try:
-            import FreeCADGui
-
-            FreeCADGui.getMainWindow().statusBar().showMessage(f"{self.label}: {message} (Esc cancels)")
-        except Exception:
-            pass
-        QtGui.QApplication.processEvents()
-        if not self.pressed:
-            return
-        self.pressed = False
-        answer = QtGui.QMessageBox.question(None, "Tessera", f"Cancel {self.label.replace('Tessera: ', '')}?",
-                                            QtGui.QMessageBox.Yes | QtGui.QMessageBox.No, QtGui.QMessageBox.No)
-        if answer == QtGui.QMessageBox.Yes:
-            from core.errors import TesseraError
-
-            raise TesseraError(f"cancelled by the user while {message}")
+        pass
 
     def __exit__(self, *exc) -> None:
-        if self.filter is not None:
-            try:
-                from PySide import QtGui
+        pass
 
-                QtGui.QApplication.instance().removeEventFilter(self.filter)
-                import FreeCADGui
 
-                FreeCADGui.getMainWindow().statusBar().clearMessage()
-            except Exception:
-                pass
-            self.filter = None
+#: label -> a context manager with ``check(message)`` that raises TesseraError on a cancel:
+#: set by the GUI at start-up (``freecad_workbench.gui.cancel.install``; features import no GUI).
+_CANCEL_FACTORY = _NoCancel
+
+
+def set_cancel_factory(factory) -> None:
+    """Install the GUI's cancel watch (``None``: back to none)."""
+    global _CANCEL_FACTORY
+    _CANCEL_FACTORY = factory or _NoCancel
+
+
+def cancel_watch(label: str):
+    """A cancel watch for one long run (see the module docstring); a no-op headless."""
+    return _CANCEL_FACTORY(label)
 
 
 class GrowthProgress:
@@ -137,7 +95,7 @@ class GrowthProgress:
         self.quiet_s, self.every_s = quiet_s, every_s
         self.bar = None
         self.t0 = self.last = time.perf_counter()
-        self.cancel = GuiCancel(label)
+        self.cancel = cancel_watch(label)
 
     def __enter__(self) -> "GrowthProgress":
         self.t0 = self.last = time.perf_counter()
