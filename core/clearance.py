@@ -21,13 +21,14 @@ from .inlay import InlayLayout
 from .isolines import SegmentDistance
 
 SAMPLES = (0.0, 0.25, 0.5, 0.75)  # positions along each rim edge where the gap is measured
+DEPTH_SAMPLES = (0.33, 0.67, 1.0)  # and depths below the surface, as shares of the shell's thickness
 TARGET_SLACK = 0.01  # mm above the clearance that a measured point must reach
 
 
 @dataclass(frozen=True)
 class RimGaps:
     """Gaps (mm) measured along a shell rim: points (p, 3) at the surface, their gap (p,), the
-    smallest gap at the surface and at the shell's depth."""
+    smallest gap at the surface and below it (down to the shell's depth)."""
 
     points: np.ndarray
     gap: np.ndarray
@@ -37,7 +38,9 @@ class RimGaps:
 
 def rim_gaps(layout: InlayLayout, depth: float) -> RimGaps:
     """Measure the gap between the shells' edge (layout offset 0) and the skeleton's border
-    wall, at the surface and ``depth`` mm down (the shell's bottom)."""
+    wall, at the surface and ``depth`` mm down (the shell's bottom), each against the border
+    polyline at the same depth (quick, for the cut is repeated on it; :func:`wall_gaps`
+    measures the finished parts, at every depth between)."""
     rim = layout.rim_edges(0)
     if len(rim) == 0:
         return RimGaps(np.zeros((0, 3)), np.zeros(0), np.inf, np.inf)
@@ -49,13 +52,12 @@ def rim_gaps(layout: InlayLayout, depth: float) -> RimGaps:
         return (values[a][:, None] * (1 - t)[None, :, None] + values[b][:, None] * t[None, :, None]).reshape(-1, 3)
 
     surface_pts = along(layout.vertices)
-    deep_pts = along(layout.vertices + depth * layout.directions)
     border = layout.border_edges()
-    shifted = layout.vertices + depth * layout.directions
-    deep_border = SegmentDistance(np.stack([shifted[border[:, 0]], shifted[border[:, 1]]], axis=1),
-                                  groups=layout.vertex_cell[border[:, 0]])
     g0 = layout.to_border(surface_pts, cells)
-    g1 = deep_border(deep_pts, cells)
+    shifted = layout.vertices + depth * layout.directions
+    wall = SegmentDistance(np.stack([shifted[border[:, 0]], shifted[border[:, 1]]], axis=1),
+                           groups=layout.vertex_cell[border[:, 0]])
+    g1 = wall(along(shifted), cells)
     return RimGaps(surface_pts, np.minimum(g0, g1), float(g0.min()), float(g1.min()))
 
 
@@ -84,14 +86,17 @@ class LocalMargin:
 
 
 def cut_shells_with_clearance(steps: InlayLayout, clearance: float, depth: float, start: float,
-                              rounds: int = 6) -> tuple[InlayLayout, RimGaps, LocalMargin]:
+                              rounds: int = 6, margin: LocalMargin | None = None
+                              ) -> tuple[InlayLayout, RimGaps, LocalMargin]:
     """Cut the shells' edge into ``steps`` (a layout with the steps' offsets) at ``start`` mm,
     then locally further in until every measured rim point is ``clearance`` away (see the
-    module docstring). Returns the layout (shell column first), the last measurement and the
-    margin used; the caller decides what a remaining shortfall means."""
-    edges = steps.vertices[steps.faces]
-    h = float(np.median(np.linalg.norm(edges[:, 0] - edges[:, 1], axis=1)))
-    margin = LocalMargin(radius=max(3 * h, 4 * clearance))
+    module docstring); ``margin``: one to start from (a later round's, see :func:`wall_gaps`).
+    Returns the layout (shell column first), the last measurement and the margin used; the
+    caller decides what a remaining shortfall means."""
+    if margin is None:
+        edges = steps.vertices[steps.faces]
+        h = float(np.median(np.linalg.norm(edges[:, 0] - edges[:, 1], axis=1)))
+        margin = LocalMargin(radius=max(3 * h, 4 * clearance))
     layout = steps.cut(start, margin, first=True)
     gaps = rim_gaps(layout, depth)
     for _ in range(rounds):
@@ -102,3 +107,90 @@ def cut_shells_with_clearance(steps: InlayLayout, clearance: float, depth: float
         layout = steps.cut(start, margin, first=True)
         gaps = rim_gaps(layout, depth)
     return layout, gaps, margin
+
+
+def wall_gaps(layout: InlayLayout, skeleton_vertices: np.ndarray, skeleton_faces: np.ndarray,
+              depth: float) -> RimGaps:
+    """The gap between each shell's side wall and the skeleton as built (its triangles): points
+    along the shell's rim, at the surface and at DEPTH_SAMPLES of the shell's ``depth`` (mm). The
+    skeleton's steps are only final once the gap under the shells is set, which moves the wall's
+    lower end; this measures what the parts are."""
+    from .solids import TriangleDistance
+
+    rim = layout.rim_edges(0)
+    if len(rim) == 0:
+        return RimGaps(np.zeros((0, 3)), np.zeros(0), np.inf, np.inf)
+    t = np.asarray(SAMPLES)
+    a, b = rim[:, 0], rim[:, 1]
+
+    def along(values: np.ndarray) -> np.ndarray:
+        return (values[a][:, None] * (1 - t)[None, :, None] + values[b][:, None] * t[None, :, None]).reshape(-1, 3)
+
+    skeleton = TriangleDistance(skeleton_vertices[skeleton_faces])
+    surface_pts = along(layout.vertices)
+    g0 = skeleton(surface_pts)
+    g1 = np.min([skeleton(along(layout.vertices + share * depth * layout.directions)) for share in DEPTH_SAMPLES],
+                axis=0)
+    return RimGaps(surface_pts, np.minimum(g0, g1), float(g0.min()), float(g1.min()))
+
+
+# --------------------------------------------------------------------------- below the shells
+
+GAP_ROUNDS = 6  # rounds of measuring the gap under the shells and deepening the step below
+MAX_GAP_MITER = 4.0  # the clearance under a shell is lengthened at most this many times
+
+
+@dataclass(frozen=True)
+class BelowGaps:
+    """The clearance under the shells: miter (n,), the factor on the clearance per vertex that
+    keeps it; gap, the smallest gap measured (mm) between a shell's bottom and the step below;
+    point (3,) where (mm, on the surface)."""
+
+    miter: np.ndarray
+    gap: float
+    point: np.ndarray
+
+
+def gaps_below_shells(layout: InlayLayout, shell: float, clearance: float,
+                      rounds: int = GAP_ROUNDS) -> BelowGaps:
+    """Deepen the first step under the shells until it is ``clearance`` (mm) below the shells'
+    bottom everywhere, measured, not estimated.
+
+    The shells' bottom is the surface offset ``shell`` mm along the offset directions; the step's
+    top lies ``miter x clearance`` deeper. Where the directions converge (a crease, a tight
+    bend) the two sheets come nearer than the difference of their depths, so the gap is measured
+    between the sheets as triangles (each sheet's vertices against the other's faces, both ways);
+    where it falls short, that vertex's mitre grows by the shortfall's ratio (and its neighbours'
+    a little, so the step stays smooth), up to MAX_GAP_MITER, for ``rounds`` rounds.
+    """
+    from .solids import TriangleDistance, _averaging
+
+    miter = np.asarray(layout.miter, dtype=np.float64).copy()
+    under = layout.beyond[:, 0] & layout.within(1) if layout.beyond.shape[1] > 1 else np.zeros(len(layout.faces), bool)
+    if not under.any() or clearance <= 0:
+        return BelowGaps(miter, float(clearance), np.zeros(3))
+    shell_faces = layout.faces[layout.beyond[:, 0]]
+    step_faces = layout.faces[layout.within(1) & (layout.cell >= 0)]
+    moving = np.unique(layout.faces[under])
+    bottom = layout.vertices + shell * layout.directions
+    below = TriangleDistance(bottom[shell_faces])
+    spread = _averaging(len(layout.vertices), layout.faces)
+    target = clearance + TARGET_SLACK
+    gap = np.full(len(moving), np.inf)
+    check = np.ones(len(moving), dtype=bool)  # what to measure (again): all, then what moved
+    for _ in range(rounds + 1):
+        top = layout.vertices + (shell + miter * clearance)[:, None] * layout.directions
+        v = moving[check]
+        gap[check] = np.minimum(below(top[v]), TriangleDistance(top[step_faces])(bottom[v]))
+        short = gap < target
+        if not short.any() or _ == rounds:
+            break
+        grow = np.ones(len(miter))
+        grow[moving[short]] = target / np.maximum(gap[short], 0.05 * clearance)
+        grow = np.maximum(grow, spread @ grow)  # the neighbours move a little too
+        before = miter
+        miter = np.minimum(miter * grow, MAX_GAP_MITER)
+        changed = miter != before
+        check = changed[moving] | (spread @ changed.astype(float) > 0)[moving]
+    worst = int(np.argmin(gap))
+    return BelowGaps(miter, float(gap[worst]), layout.vertices[moving[worst]])

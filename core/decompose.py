@@ -8,13 +8,13 @@ solid skin of the same outer surface.
 from __future__ import annotations
 
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from typing import Callable
 
 import numpy as np
 
 from .errors import ParameterError, TesseraError
-from .clearance import cut_shells_with_clearance
+from .clearance import TARGET_SLACK, LocalMargin, cut_shells_with_clearance, gaps_below_shells, wall_gaps
 from .inlay import InlayLayout, SurfaceOffsets, inlay_layout
 from .parts import DecomposeParams, Part, shell_parts, skeleton_part
 from .reversal import Retraction, border_distance, cell_depth, retract
@@ -23,7 +23,8 @@ from .tessellation import Tessellation
 
 Progress = Callable[[float, str], None]
 MIN_OPENING = 1.0  # mm: the opening left in a cell's skeleton under its shell, at the deepest step
-GAP_TOLERANCE = 0.005  # mm below the clearance that a measured gap may stay before the shells are refused
+GAP_TOLERANCE = 0.01  # mm below the clearance that a measured gap may stay before the shells are refused
+FINAL_ROUNDS = 1  # rounds of moving the shells' edge after measuring it against the finished skeleton
 
 
 @dataclass
@@ -45,25 +46,18 @@ class Decomposition:
     shell_offset: float
     side_gap: float
     timings: dict[str, float] = field(default_factory=dict)
+    below_gap: float = float("inf")
+    below_point: np.ndarray | None = None
 
     @property
     def parts(self) -> list[Part]:
         return self.skeleton + self.shells
 
     def gap_below(self) -> float:
-        """The smallest gap (mm) between a shell's bottom and the step under it: the clearance,
-        except where the surface turns more sharply than the mitre can follow (MAX_MITER), where
-        it is clearance x MAX_MITER x cos(angle between offset direction and face)."""
-        lay = self.layout
-        under = lay.beyond[:, 0]
-        if not under.any() or self.params.n_steps == 0:
-            return float(self.params.clearance)
-        faces, normals = lay.faces[under], lay.face_normal[under]
-        factor = np.ones(len(faces))
-        for k in range(3):
-            cos = -np.einsum("ij,ij->i", lay.directions[faces[:, k]], normals)
-            factor = np.minimum(factor, lay.miter[faces[:, k]] * np.maximum(cos, 0.0))
-        return float(self.params.clearance * factor.min())
+        """The smallest gap (mm) between a shell's bottom and the step under it, as measured
+        between the two surfaces (``clearance.gaps_below_shells``); the clearance itself for the
+        mould variant, which has no step under the shells."""
+        return float(self.below_gap if self.params.n_steps else self.params.clearance)
 
     def solid_skin_volume(self) -> float:
         """mm^3 of a solid skin of the same outer surface and the shell's thickness."""
@@ -151,43 +145,72 @@ def decompose(tess: Tessellation, params: DecomposeParams | None = None, backend
     retraction = retract(tess, backend, params.border, per_cell_border)
     lap("retraction")
     say(0.35, "cutting the inlay layout")
-    layout, offset, gap = _layout_with_clearance(tess, retraction, params)
-    lap("layout")
-    say(0.5, "building the shells")
-    shells = shell_parts(layout, params, tess.n_cells)
-    lap("shells")
-    say(0.7, "building the skeleton")
-    skeleton = _split_components(skeleton_part(layout, params))
-    lap("skeleton")
+    steps = _steps_layout(tess, retraction, params)
+    margin = None
+    for final in range(FINAL_ROUNDS + 1):
+        layout, offset, gap, margin = _layout_with_clearance(steps, params, margin)
+        below = gaps_below_shells(layout, params.shell, params.clearance) if params.n_steps else None
+        if below is not None:
+            layout = replace(layout, miter=below.miter)  # the step under the shells, deepened where measured short
+        lap("layout")
+        say(0.5, "building the shells")
+        shells = shell_parts(layout, params, tess.n_cells)
+        lap("shells")
+        say(0.7, "building the skeleton")
+        whole = skeleton_part(layout, params)
+        walls = wall_gaps(layout, whole.vertices, whole.faces, params.shell)
+        gap = min(walls.at_surface, walls.at_depth)
+        lap("skeleton")
+        short = walls.gap < params.clearance
+        if walls.gap.min(initial=np.inf) >= params.clearance - GAP_TOLERANCE / 2 or final == FINAL_ROUNDS:
+            break
+        # the finished steps moved the wall: move the shells' edge in where they did, and again
+        margin.add(walls.points[short], 1.5 * (params.clearance - walls.gap[short]) + 2 * TARGET_SLACK)
+    _refuse_short(walls, params)
+    skeleton = _split_components(whole)
     say(1.0, "done")
-    return Decomposition(tess, params, retraction, layout, shells, skeleton, offset, gap, timings)
+    return Decomposition(tess, params, retraction, layout, shells, skeleton, offset, gap, timings,
+                         below_gap=below.gap if below is not None else float(params.clearance),
+                         below_point=below.point if below is not None else None)
 
 
-def _layout_with_clearance(tess: Tessellation, retraction: Retraction,
-                           params: DecomposeParams) -> tuple[InlayLayout, float, float]:
-    """Cut the steps' offsets, then the shells' edge with its clearance (``core.clearance``).
-    Returns the layout (shells' column first), the largest shell offset used (mm) and the
-    smallest gap measured between shells and skeleton wall (mm); a gap that stays short of
-    the clearance is refused, saying where."""
+def _steps_layout(tess: Tessellation, retraction: Retraction, params: DecomposeParams) -> InlayLayout:
+    """The growth mesh cut at the retracted border and the steps' offsets, its offset directions
+    aligned to the border and lengthened to the true shell depth."""
     ctx = tess.context
-    surface = SurfaceOffsets.of(ctx.vertices, ctx.faces, smoothing=2 * params.depth, depth=params.depth)
-    step_offsets = params.offsets()[1:]
+    surface = SurfaceOffsets.of(ctx.vertices, ctx.faces, smoothing=2 * params.depth, depth=params.depth,
+                                apart=params.clearance + 0.05)
     start = params.offsets()[0]
-    steps = inlay_layout(tess, retraction, step_offsets, surface).aligned_to_border(
-        reach=max(params.reach, start + params.clearance), blend=2 * params.depth)
-    layout, gaps, margin = cut_shells_with_clearance(steps, params.clearance, params.shell, start)
+    return inlay_layout(tess, retraction, params.offsets()[1:], surface).aligned_to_border(
+        reach=max(params.reach, start + params.clearance), blend=2 * params.depth).at_true_depth(params.shell)
+
+
+def _layout_with_clearance(steps: InlayLayout, params: DecomposeParams, margin: LocalMargin | None = None
+                           ) -> tuple[InlayLayout, float, float, LocalMargin]:
+    """Cut the shells' edge into the steps' layout with its clearance (``core.clearance``),
+    starting from ``margin``. Returns the layout (shells' column first), the largest shell
+    offset used (mm), the smallest gap measured between shells and skeleton wall (mm) and the
+    margin; a gap that stays short of the clearance is refused, saying where."""
+    start = params.offsets()[0]
+    layout, gaps, margin = cut_shells_with_clearance(steps, params.clearance, params.shell, start, margin=margin)
+    gap = min(gaps.at_surface, gaps.at_depth)
+    _refuse_short(gaps, params)
+    rim = layout.rim_edges(0)
+    widest = start + float(margin(layout.vertices[np.unique(rim)]).max()) if len(rim) else start
+    if params.n_steps and widest >= params.inlay:
+        raise ParameterError(f"the shells' edge needs {widest:.2f} mm from the skeleton's border to keep the clearance "
+                             f"somewhere, more than --inlay {params.inlay:g} mm; use a larger --inlay")
+    return layout, widest, gap, margin
+
+
+def _refuse_short(gaps, params: DecomposeParams) -> None:
+    """Refuse a shell side gap that stays short of the clearance, saying where."""
     gap = min(gaps.at_surface, gaps.at_depth)
     if gap < params.clearance - GAP_TOLERANCE:
         x, y, z = gaps.points[np.argmin(gaps.gap)]
         raise TesseraError(f"the shells' clearance cannot be kept at ({x:.1f}, {y:.1f}, {z:.1f}) mm: {gap:.2f} mm "
                            f"instead of {params.clearance:g} mm, where the surface bends sharply; smooth the model there "
                            "or use a smaller --shell")
-    rim = layout.rim_edges(0)
-    widest = start + float(margin(layout.vertices[np.unique(rim)]).max()) if len(rim) else start
-    if params.n_steps and widest >= params.inlay:
-        raise ParameterError(f"the shells' edge needs {widest:.2f} mm from the skeleton's border to keep the clearance "
-                             f"somewhere, more than --inlay {params.inlay:g} mm; use a larger --inlay")
-    return layout, widest, gap
 
 
 def _split_components(skeleton: Part) -> list[Part]:

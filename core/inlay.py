@@ -20,7 +20,7 @@ import numpy as np
 from .errors import TesseraError
 from .isolines import SegmentDistance, level_segment_ends, split_by_level
 from .reversal import Retraction
-from .solids import MAX_MITER, boundary_edges, depth_limit, fold_depth, offset_directions
+from .solids import MAX_MITER, boundary_edges, depth_limit, fold_depth, offset_directions, true_depth_scale
 from .tessellation import Tessellation
 
 
@@ -62,6 +62,13 @@ class InlayLayout:
         """(n, 3) mm: each vertex moved ``depth`` inward plus a mitred ``gap`` (which stays at
         least ``gap`` thick across every face)."""
         return self.directions * (depth + self.miter * gap)[:, None]
+
+    def at_true_depth(self, depth: float) -> "InlayLayout":
+        """This layout with each offset direction lengthened so that ``depth`` mm along it is
+        ``depth`` mm from the surface (``solids.true_depth_scale``): a shell of that thickness is
+        as thick where the directions lean away from the normal."""
+        scale = true_depth_scale(self.vertices, self.faces, self.directions, depth)
+        return dataclasses.replace(self, directions=self.directions * scale[:, None])
 
     def within(self, level: int) -> np.ndarray:
         """(m,) bool: faces nearer the border than offset ``level`` (band included); -1: the band only."""
@@ -151,13 +158,15 @@ class SurfaceOffsets:
     limit: np.ndarray
 
     @classmethod
-    def of(cls, vertices: np.ndarray, faces: np.ndarray, smoothing: float, depth: float) -> "SurfaceOffsets":
-        """``smoothing`` (mm) as in ``solids.offset_directions``; ``depth`` (mm) the deepest offset wanted."""
+    def of(cls, vertices: np.ndarray, faces: np.ndarray, smoothing: float, depth: float,
+           apart: float = 0.0) -> "SurfaceOffsets":
+        """``smoothing`` (mm) as in ``solids.offset_directions``; ``depth`` (mm) the deepest offset
+        wanted; ``apart`` (mm) kept between offsets from the two sides of a thin wall."""
         directions, miter = offset_directions(vertices, faces, smoothing)
         fn = np.cross(vertices[faces[:, 1]] - vertices[faces[:, 0]], vertices[faces[:, 2]] - vertices[faces[:, 0]])
         fn /= np.maximum(np.linalg.norm(fn, axis=1, keepdims=True), 1e-300)
         return cls(directions, miter, fold_depth(vertices, faces, directions), fn,
-                   depth_limit(vertices, faces, directions, depth))
+                   depth_limit(vertices, faces, directions, depth, apart))
 
 
 def inlay_layout(tess: Tessellation, retraction: Retraction, offsets: Sequence[float] = (),

@@ -99,25 +99,37 @@ def offset_directions(vertices: np.ndarray, faces: np.ndarray, smoothing: float 
     to guarantee. ``smoothing`` (mm): the normals are averaged over about that radius first, so
     that bumps smaller than the depth (scan noise) do not fold the offset over. vertices (n, 3) mm.
     """
-    import scipy.sparse as sp
-
     n = vertex_normals(vertices, faces)
     if smoothing > 0:
-        e = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
-        nv = len(vertices)
-        adj = sp.csr_matrix((np.ones(2 * len(e)), (np.r_[e[:, 0], e[:, 1]], np.r_[e[:, 1], e[:, 0]])), shape=(nv, nv))
-        adj.data[:] = 1.0
-        step = sp.diags(1.0 / (np.asarray(adj.sum(axis=1)).ravel() + 1.0)) @ (adj + sp.identity(nv))
-        h = float(np.median(np.linalg.norm(vertices[e[:, 0]] - vertices[e[:, 1]], axis=1)))
-        for _ in range(int(min(200, np.ceil((smoothing / max(h, 1e-12)) ** 2)))):
-            n = step @ n
-        n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
-    fn = np.cross(vertices[faces[:, 1]] - vertices[faces[:, 0]], vertices[faces[:, 2]] - vertices[faces[:, 0]])
-    fn /= np.maximum(np.linalg.norm(fn, axis=1, keepdims=True), 1e-300)
+        h = float(np.median(np.linalg.norm(vertices[faces[:, 0]] - vertices[faces[:, 1]], axis=1)))
+        n = _unit(_average(_averaging(len(vertices), faces), n, int(min(200, np.ceil((smoothing / max(h, 1e-12)) ** 2)))))
+    fn = _unit(np.cross(vertices[faces[:, 1]] - vertices[faces[:, 0]], vertices[faces[:, 2]] - vertices[faces[:, 0]]))
     cos = np.ones(len(vertices))
     for k in range(3):
         np.minimum.at(cos, faces[:, k], np.einsum("ij,ij->i", n[faces[:, k]], fn))
     return -n, 1.0 / np.clip(cos, 1.0 / MAX_MITER, 1.0)
+
+
+def _averaging(nv: int, faces: np.ndarray):
+    """(nv, nv) sparse operator: each vertex's value -> the mean over it and its edge neighbours."""
+    import scipy.sparse as sp
+
+    e = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
+    adj = sp.csr_matrix((np.ones(2 * len(e)), (np.r_[e[:, 0], e[:, 1]], np.r_[e[:, 1], e[:, 0]])), shape=(nv, nv))
+    adj.data[:] = 1.0
+    return sp.diags(1.0 / (np.asarray(adj.sum(axis=1)).ravel() + 1.0)) @ (adj + sp.identity(nv))
+
+
+def _average(step, values: np.ndarray, times: int, mask: np.ndarray | None = None) -> np.ndarray:
+    """``values`` (n, k) averaged ``times`` times by ``step``; only the ``mask``ed rows change."""
+    for _ in range(times):
+        moved = step @ values
+        values = moved if mask is None else np.where(mask[:, None], moved, values)
+    return values
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    return v / np.maximum(np.linalg.norm(v, axis=1, keepdims=True), 1e-300)
 
 
 def fold_depth(vertices: np.ndarray, faces: np.ndarray, directions: np.ndarray) -> np.ndarray:
@@ -151,14 +163,17 @@ def fold_depth(vertices: np.ndarray, faces: np.ndarray, directions: np.ndarray) 
 OPPOSITE_CANDIDATES = 12  # nearest surface samples examined for an opposite wall
 
 
-def depth_limit(vertices: np.ndarray, faces: np.ndarray, directions: np.ndarray, depth: float) -> np.ndarray:
+def depth_limit(vertices: np.ndarray, faces: np.ndarray, directions: np.ndarray, depth: float,
+                apart: float = 0.0) -> np.ndarray:
     """(n,) mm: how deep each vertex may be offset along ``directions`` (n, 3, unit, inward) before
-    the offset folds over (0.9 of the fold depth of its faces) or reaches the middle of the wall
-    (0.45 of the thickness, where another side of the model comes nearer than ``depth``).
+    the offset folds over (0.9 of the fold depth of its faces) or comes within ``apart`` mm of
+    the offset from the opposite side of a thin wall (each side takes at most half of what is
+    left, and at most 0.45 of the wall, where another side of the model comes nearer than
+    ``depth``).
 
-    The thickness is estimated from the point at ``depth``: if the nearest sample of an opposite
-    wall (a vertex or face centre whose outward normal points along the direction of travel)
-    lies at s < depth, the wall is about depth + s thick there. The faces next to a convex crease
+    The thickness is estimated from the point at ``depth``: if an opposite wall (a face whose
+    outward normal points along the direction of travel) lies at s < depth from it (measured to
+    the triangle), the wall is about depth + s thick there. The faces next to a convex crease
     come nearer than ``depth`` too, but they face away: the mitred offsets keep them clear, so
     they do not limit the depth. Slivers (faces narrower than a quarter of the median edge) do
     not count: a sliver turns over at a depth of about its width, but what it folds is no wider
@@ -175,16 +190,23 @@ def depth_limit(vertices: np.ndarray, faces: np.ndarray, directions: np.ndarray,
     limit = np.full(len(vertices), np.inf)
     for k in range(3):
         np.minimum.at(limit, faces[:, k], 0.9 * fold)
-    samples = np.concatenate([vertices, vertices[faces].mean(axis=1)])
-    normals = np.concatenate([vertex_normals(vertices, faces), cross / np.maximum(area2, 1e-300)[:, None]])
+    normals = cross / np.maximum(area2, 1e-300)[:, None]
     probes = vertices + depth * directions
-    k = min(OPPOSITE_CANDIDATES, len(samples))
-    near, idx = cKDTree(samples).query(probes, k=k)
-    near, idx = near.reshape(len(probes), k), idx.reshape(len(probes), k)
-    facing = np.einsum("ikj,ij->ik", normals[idx], directions) > 0.3
-    near = np.where(facing, near, np.inf).min(axis=1)
+    k = min(OPPOSITE_CANDIDATES, len(faces))
+    centre_dist, idx = cKDTree(vertices[faces].mean(axis=1)).query(probes, k=k)
+    centre_dist, idx = np.asarray(centre_dist).reshape(len(probes), k), np.asarray(idx).reshape(len(probes), k)
+    near = np.full(len(probes), np.inf)
+    # only where some face centre is near enough can a triangle be nearer than the depth
+    rows = np.flatnonzero(centre_dist[:, 0] < depth + edges.max(initial=0.0))
+    if len(rows):
+        tri = vertices[faces[idx[rows]]]                                 # (r, k, 3, 3)
+        dist = np.linalg.norm(closest_on_triangles(probes[rows, None], tri[:, :, 0], tri[:, :, 1], tri[:, :, 2])
+                              - probes[rows, None], axis=2)
+        facing = np.einsum("ikj,ij->ik", normals[idx[rows]], directions[rows]) > 0.3
+        near[rows] = np.where(facing, dist, np.inf).min(axis=1)
     thin = near < 0.95 * depth
-    limit[thin] = np.minimum(limit[thin], 0.45 * (depth + near[thin]))
+    wall = depth + near[thin]
+    limit[thin] = np.minimum(limit[thin], np.minimum(0.45 * wall, 0.5 * (wall - apart)))
     return limit
 
 
@@ -210,3 +232,97 @@ def check_solid(vertices: np.ndarray, faces: np.ndarray) -> SolidCheck:
     status = man.status()
     ok = status == m3d.Error.NoError and not man.is_empty()
     return SolidCheck(bool(ok), str(status), float(man.volume()) if ok else 0.0, int(man.genus()) if ok else -1)
+
+
+def closest_on_triangles(p: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """The closest point to each p on triangle (a, b, c): all (..., 3) mm, broadcast together
+    (Voronoi regions of the vertices, edges and face, as in Ericson's Real-Time Collision Detection)."""
+    ab, ac, ap = b - a, c - a, p - a
+    d1, d2 = np.einsum("...i,...i", ab, ap), np.einsum("...i,...i", ac, ap)
+    bp = p - b
+    d3, d4 = np.einsum("...i,...i", ab, bp), np.einsum("...i,...i", ac, bp)
+    cp = p - c
+    d5, d6 = np.einsum("...i,...i", ab, cp), np.einsum("...i,...i", ac, cp)
+    va, vb, vc = d3 * d6 - d5 * d4, d5 * d2 - d1 * d6, d1 * d4 - d3 * d2
+    denom = np.where(np.abs(va + vb + vc) > 1e-300, va + vb + vc, 1e-300)
+    v, w = vb / denom, vc / denom
+    out = a + v[..., None] * ab + w[..., None] * ac                      # inside the face
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t_ab = np.clip(d1 / np.where(d1 - d3 != 0, d1 - d3, 1), 0, 1)
+        t_ac = np.clip(d2 / np.where(d2 - d6 != 0, d2 - d6, 1), 0, 1)
+        t_bc = np.clip((d4 - d3) / np.where((d4 - d3) + (d5 - d6) != 0, (d4 - d3) + (d5 - d6), 1), 0, 1)
+    on_ab = (vc <= 0) & (d1 >= 0) & (d3 <= 0)
+    on_ac = (vb <= 0) & (d2 >= 0) & (d6 <= 0)
+    on_bc = (va <= 0) & ((d4 - d3) >= 0) & ((d5 - d6) >= 0)
+    out = np.where(on_bc[..., None], b + t_bc[..., None] * (c - b), out)
+    out = np.where(on_ac[..., None], a + t_ac[..., None] * ac, out)
+    out = np.where(on_ab[..., None], a + t_ab[..., None] * ab, out)
+    out = np.where(((d6 >= 0) & (d5 <= d6))[..., None], c, out)
+    out = np.where(((d3 >= 0) & (d4 <= d3))[..., None], b, out)
+    out = np.where(((d1 <= 0) & (d2 <= 0))[..., None], a, out)
+    return out
+
+
+class TriangleDistance:
+    """Euclidean distance (mm) from points to a triangle set (m, 3, 3): the ``k`` triangles whose
+    centres are nearest a point are measured exactly (enough where the triangles are no larger
+    than a few times the distances that matter)."""
+
+    def __init__(self, triangles: np.ndarray, k: int = 8) -> None:
+        from scipy.spatial import cKDTree
+
+        self.tri = np.asarray(triangles, dtype=np.float64)
+        self.tree = cKDTree(self.tri.mean(axis=1)) if len(self.tri) else None
+        self.k = min(k, len(self.tri))
+
+    def __call__(self, points: np.ndarray) -> np.ndarray:
+        points = np.asarray(points, dtype=np.float64)
+        if self.tree is None or len(points) == 0:
+            return np.full(len(points), np.inf)
+        _, idx = self.tree.query(points, k=self.k)
+        idx = np.asarray(idx).reshape(len(points), -1)
+        t = self.tri[idx]                                                    # (p, k, 3, 3)
+        q = closest_on_triangles(points[:, None], t[:, :, 0], t[:, :, 1], t[:, :, 2])
+        return np.linalg.norm(q - points[:, None], axis=2).min(axis=1)
+
+
+DEPTH_ROUNDS = 3  # Newton-like rounds of true_depth_scale
+LEAN_COS = np.cos(np.radians(3.0))  # directions nearer the normal than this are taken as true
+
+
+def true_depth_scale(vertices: np.ndarray, faces: np.ndarray, directions: np.ndarray, depth: float,
+                     cap: float = 2.0) -> np.ndarray:
+    """(n,) the factor on each offset direction (n, 3, per mm) that puts the point ``depth`` mm
+    along it at a true distance of ``depth`` from the surface (vertices (n, 3), faces (m, 3) mm).
+
+    Smoothed directions lean away from the normal where the surface bends, so a point offset by
+    ``depth`` lies nearer the surface than ``depth`` (a shell would come out thinner, a gap
+    narrower). The distance is measured to the triangles of the same side (whose outward normal
+    does not point along the direction: not the opposite wall of a thin part) and the factor
+    corrected ``DEPTH_ROUNDS`` times, within [1, cap].
+    """
+    from scipy.spatial import cKDTree
+
+    tri = vertices[faces]
+    fn = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    fn /= np.maximum(np.linalg.norm(fn, axis=1, keepdims=True), 1e-300)
+    tree = cKDTree(tri.mean(axis=1))
+    k = min(OPPOSITE_CANDIDATES, len(faces))
+    scale = np.ones(len(vertices))
+    unit = directions / np.maximum(np.linalg.norm(directions, axis=1, keepdims=True), 1e-300)
+    # where the direction is the normal (within 3 degrees) the offset is true already
+    lean = np.flatnonzero(np.einsum("ij,ij->i", -unit, vertex_normals(vertices, faces)) < LEAN_COS)
+    for _ in range(DEPTH_ROUNDS):
+        if len(lean) == 0:
+            break
+        probes = vertices[lean] + (scale[lean] * depth)[:, None] * directions[lean]
+        _, idx = tree.query(probes, k=k)
+        idx = np.asarray(idx).reshape(len(probes), k)
+        t = tri[idx]
+        dist = np.linalg.norm(closest_on_triangles(probes[:, None], t[:, :, 0], t[:, :, 1], t[:, :, 2])
+                              - probes[:, None], axis=2)
+        same_side = np.einsum("ikj,ij->ik", fn[idx], unit[lean]) < 0.3
+        dist = np.where(same_side, dist, np.inf).min(axis=1)
+        ok = np.isfinite(dist) & (dist > 1e-9)
+        scale[lean[ok]] = np.clip(scale[lean[ok]] * depth / dist[ok], 1.0, cap)
+    return scale

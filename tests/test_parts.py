@@ -147,3 +147,45 @@ def test_depth_limit_tells_a_thin_wall_from_a_convex_crease():
             assert np.all(limit[middle] < 0.5 * thickness + 0.2), limit[middle].max()
         else:
             assert np.allclose(limit, fold), np.flatnonzero(~np.isclose(limit, fold))[:5]
+
+
+def test_triangle_distance_is_exact():
+    """Closest points on triangles against a dense barycentric grid (random triangles)."""
+    from core.solids import TriangleDistance, closest_on_triangles
+
+    rng = np.random.default_rng(0)
+    a, b, c = rng.normal(size=(3, 300, 3))
+    p = rng.normal(size=(300, 3)) * 2
+    d = np.linalg.norm(closest_on_triangles(p, a, b, c) - p, axis=1)
+    u = np.linspace(0, 1, 121)
+    uu, vv = np.meshgrid(u, u)
+    inside = uu + vv <= 1
+    uu, vv = uu[inside], vv[inside]
+    grid = a[:, None] + uu[None, :, None] * (b - a)[:, None] + vv[None, :, None] * (c - a)[:, None]
+    brute = np.linalg.norm(grid - p[:, None], axis=2).min(axis=1)
+    assert np.all(d <= brute + 1e-12) and np.all(brute - d < 0.03)
+    tri = np.stack([a, b, c], axis=1)
+    nearest = TriangleDistance(tri, k=300)(p[:20])
+    assert np.allclose(nearest, [np.linalg.norm(closest_on_triangles(q, a, b, c) - q, axis=1).min() for q in p[:20]])
+
+
+def test_true_depth_scale_puts_leaning_offsets_at_their_depth():
+    """On a sphere of radius 20 mm, directions leaning 30 degrees off the normal reach only
+    cos(30) of the depth; the scale brings a 1 mm offset back to 1 mm from the surface."""
+    from core.models import icosphere
+    from core.solids import TriangleDistance, true_depth_scale, vertex_normals
+
+    v, f = icosphere(4)
+    v = v * (20.0 / np.linalg.norm(v, axis=1).mean())
+    n = vertex_normals(v, f)
+    tangent = np.cross(n, [0.0, 0.0, 1.0])
+    tangent /= np.maximum(np.linalg.norm(tangent, axis=1, keepdims=True), 1e-12)
+    lean = -(np.cos(np.radians(30)) * n + np.sin(np.radians(30)) * tangent)
+    ok = np.abs(n[:, 2]) < 0.9
+    scale = true_depth_scale(v, f, lean, 1.0)
+    to_mesh = TriangleDistance(v[f])
+    depth = to_mesh(v + scale[:, None] * lean)
+    assert np.all(np.abs(depth[ok] - 1.0) < 0.01), np.abs(depth[ok] - 1.0).max()
+    assert np.all(to_mesh(v + lean)[ok] < 0.9), "unscaled, the offset is only cos(30) deep"
+    plain = true_depth_scale(v, f, -n, 1.0)
+    assert np.allclose(plain, 1.0)
