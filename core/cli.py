@@ -287,9 +287,12 @@ def cmd_decompose(args) -> int:
         log.warning("the skeleton is only %.2f mm wide in places (not %g mm): a border stopped retreating where its "
                     "cell meets its neighbours (see border_width_mm in report.json)", report["border_width_mm"]["min"],
                     params.border)
-    if report["gap_below_mm"] < params.clearance - 0.01:
-        log.warning("the gap under some shells is %.2f mm, not %g mm: the surface turns there more sharply than "
-                    "the inlay can follow (see report.json)", report["gap_below_mm"], params.clearance)
+    for key, where in (("side_gap", "beside"), ("gap_below", "under")):
+        gap, at = report[f"{key}_mm"], report.get(f"{key}_at_mm")
+        if gap < params.clearance - 0.01:
+            place = f" at ({at[0]:.1f}, {at[1]:.1f}, {at[2]:.1f}) mm" if at else ""
+            log.warning("the gap %s some shells is %.2f mm, not %g mm%s: the surface bends there more sharply than "
+                        "the inlay can follow (see report.json)", where, gap, params.clearance, place)
     if args.json:
         print(json.dumps(report))
     else:

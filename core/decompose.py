@@ -25,6 +25,7 @@ Progress = Callable[[float, str], None]
 MIN_OPENING = 1.0  # mm: the opening left in a cell's skeleton under its shell, at the deepest step
 GAP_TOLERANCE = 0.01  # mm below the clearance that a measured gap may stay before the shells are refused
 FINAL_ROUNDS = 1  # rounds of moving the shells' edge after measuring it against the finished skeleton
+FLOOR_SHARE = 0.5  # a finished side gap below this share of the clearance is refused; above, reported
 
 
 @dataclass
@@ -48,6 +49,7 @@ class Decomposition:
     timings: dict[str, float] = field(default_factory=dict)
     below_gap: float = float("inf")
     below_point: np.ndarray | None = None
+    side_point: np.ndarray | None = None
 
     @property
     def parts(self) -> list[Part]:
@@ -80,7 +82,9 @@ class Decomposition:
                             "solid_skin": skin, "saved": skin - (skeleton + shells)},
             "shell_offset_mm": self.shell_offset,
             "side_gap_mm": self.side_gap,
+            "side_gap_at_mm": None if self.side_point is None else [float(x) for x in self.side_point],
             "gap_below_mm": self.gap_below(),
+            "gap_below_at_mm": None if self.below_point is None else [float(x) for x in self.below_point],
             "border_width_mm": {"min": float(self.retraction.width.min()), "max": float(self.retraction.width.max())},
             "parts": [part_entry(p) for p in self.parts],
             "timings_s": dict(self.timings),
@@ -166,12 +170,13 @@ def decompose(tess: Tessellation, params: DecomposeParams | None = None, backend
             break
         # the finished steps moved the wall: move the shells' edge in where they did, and again
         margin.add(walls.points[short], 1.5 * (params.clearance - walls.gap[short]) + 2 * TARGET_SLACK)
-    _refuse_short(walls, params)
+    _refuse_short(walls, params, floor=FLOOR_SHARE * params.clearance)  # a little short: reported, not refused
+    side_point = walls.points[int(np.argmin(walls.gap))] if len(walls.gap) else None
     skeleton = _split_components(whole)
     say(1.0, "done")
     return Decomposition(tess, params, retraction, layout, shells, skeleton, offset, gap, timings,
                          below_gap=below.gap if below is not None else float(params.clearance),
-                         below_point=below.point if below is not None else None)
+                         below_point=below.point if below is not None else None, side_point=side_point)
 
 
 def _steps_layout(tess: Tessellation, retraction: Retraction, params: DecomposeParams) -> InlayLayout:
@@ -203,10 +208,10 @@ def _layout_with_clearance(steps: InlayLayout, params: DecomposeParams, margin: 
     return layout, widest, gap, margin
 
 
-def _refuse_short(gaps, params: DecomposeParams) -> None:
-    """Refuse a shell side gap that stays short of the clearance, saying where."""
+def _refuse_short(gaps, params: DecomposeParams, floor: float | None = None) -> None:
+    """Refuse a shell side gap that stays short of the clearance (or of ``floor`` mm), saying where."""
     gap = min(gaps.at_surface, gaps.at_depth)
-    if gap < params.clearance - GAP_TOLERANCE:
+    if gap < (params.clearance - GAP_TOLERANCE if floor is None else floor):
         x, y, z = gaps.points[np.argmin(gaps.gap)]
         raise TesseraError(f"the shells' clearance cannot be kept at ({x:.1f}, {y:.1f}, {z:.1f}) mm: {gap:.2f} mm "
                            f"instead of {params.clearance:g} mm, where the surface bends sharply; smooth the model there "
