@@ -151,7 +151,7 @@ class BelowGaps:
     point: np.ndarray
 
 
-def gaps_below_shells(layout: InlayLayout, shell: float, clearance: float,
+def gaps_below_shells(layout: InlayLayout, shell: float, clearance: float, keep: float = 0.0,
                       rounds: int = GAP_ROUNDS) -> BelowGaps:
     """Deepen the first step under the shells until it is ``clearance`` (mm) below the shells'
     bottom everywhere, measured, not estimated.
@@ -161,11 +161,14 @@ def gaps_below_shells(layout: InlayLayout, shell: float, clearance: float,
     bend) the two sheets come nearer than the difference of their depths, so the gap is measured
     between the sheets as triangles (each sheet's vertices against the other's faces, both ways);
     where it falls short, that vertex's mitre grows by the shortfall's ratio (and its neighbours'
-    a little, so the step stays smooth), up to MAX_GAP_MITER, for ``rounds`` rounds.
+    a little, so the step stays smooth), up to MAX_GAP_MITER, for ``rounds`` rounds. Nowhere does
+    it grow past the room the surface leaves (``layout.limit``) less ``keep`` mm of skeleton under
+    the step: there the gap stays short and is reported (``gap``, ``point``), not refused.
     """
     from .solids import TriangleDistance, _averaging
 
     miter = np.asarray(layout.miter, dtype=np.float64).copy()
+    room = np.maximum(miter, (np.asarray(layout.limit) - shell - keep) / max(clearance, 1e-9))  # (n,) the most it may grow
     under = layout.beyond[:, 0] & layout.within(1) if layout.beyond.shape[1] > 1 else np.zeros(len(layout.faces), bool)
     if not under.any() or clearance <= 0:
         return BelowGaps(miter, float(clearance), np.zeros(3))
@@ -189,7 +192,7 @@ def gaps_below_shells(layout: InlayLayout, shell: float, clearance: float,
         grow[moving[short]] = target / np.maximum(gap[short], 0.05 * clearance)
         grow = np.maximum(grow, spread @ grow)  # the neighbours move a little too
         before = miter
-        miter = np.minimum(miter * grow, MAX_GAP_MITER)
+        miter = np.minimum(np.minimum(miter * grow, MAX_GAP_MITER), room)
         changed = miter != before
         check = changed[moving] | (spread @ changed.astype(float) > 0)[moving]
     worst = int(np.argmin(gap))

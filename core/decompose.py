@@ -25,6 +25,7 @@ Progress = Callable[[float, str], None]
 MIN_OPENING = 1.0  # mm: the opening left in a cell's skeleton under its shell, at the deepest step
 GAP_TOLERANCE = 0.01  # mm below the clearance that a measured gap may stay before the shells are refused
 FINAL_ROUNDS = 1  # rounds of moving the shells' edge after measuring it against the finished skeleton
+KEEP_UNDER_STEP = 0.5  # share of a step's rise the skeleton keeps under the step below a shell, where room is short
 FLOOR_SHARE = 0.5  # a finished side gap below this share of the clearance is refused; above, reported
 
 
@@ -153,7 +154,8 @@ def decompose(tess: Tessellation, params: DecomposeParams | None = None, backend
     margin = None
     for final in range(FINAL_ROUNDS + 1):
         layout, offset, gap, margin = _layout_with_clearance(steps, params, margin)
-        below = gaps_below_shells(layout, params.shell, params.clearance) if params.n_steps else None
+        below = gaps_below_shells(layout, params.shell, params.clearance, keep=KEEP_UNDER_STEP * params.rise) \
+            if params.n_steps else None
         if below is not None:
             layout = replace(layout, miter=below.miter)  # the step under the shells, deepened where measured short
         lap("layout")

@@ -66,7 +66,8 @@ class InlayLayout:
     def at_true_depth(self, depth: float) -> "InlayLayout":
         """This layout with each offset direction lengthened so that ``depth`` mm along it is
         ``depth`` mm from the surface (``solids.true_depth_scale``): a shell of that thickness is
-        as thick where the directions lean away from the normal."""
+        as thick where the directions lean away from the normal. ``limit`` is kept as measured
+        along the unit directions (dividing it by the scale refuses the bunny's base at 300 mm)."""
         scale = true_depth_scale(self.vertices, self.faces, self.directions, depth)
         return dataclasses.replace(self, directions=self.directions * scale[:, None])
 

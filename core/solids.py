@@ -200,8 +200,7 @@ def depth_limit(vertices: np.ndarray, faces: np.ndarray, directions: np.ndarray,
     rows = np.flatnonzero(centre_dist[:, 0] < depth + edges.max(initial=0.0))
     if len(rows):
         tri = vertices[faces[idx[rows]]]                                 # (r, k, 3, 3)
-        dist = np.linalg.norm(closest_on_triangles(probes[rows, None], tri[:, :, 0], tri[:, :, 1], tri[:, :, 2])
-                              - probes[rows, None], axis=2)
+        dist = triangle_distance(probes[rows, None], tri[:, :, 0], tri[:, :, 1], tri[:, :, 2])
         facing = np.einsum("ikj,ij->ik", normals[idx[rows]], directions[rows]) > 0.3
         near[rows] = np.where(facing, dist, np.inf).min(axis=1)
     thin = near < 0.95 * depth
@@ -234,33 +233,28 @@ def check_solid(vertices: np.ndarray, faces: np.ndarray) -> SolidCheck:
     return SolidCheck(bool(ok), str(status), float(man.volume()) if ok else 0.0, int(man.genus()) if ok else -1)
 
 
-def closest_on_triangles(p: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
-    """The closest point to each p on triangle (a, b, c): all (..., 3) mm, broadcast together
-    (Voronoi regions of the vertices, edges and face, as in Ericson's Real-Time Collision Detection)."""
-    ab, ac, ap = b - a, c - a, p - a
-    d1, d2 = np.einsum("...i,...i", ab, ap), np.einsum("...i,...i", ac, ap)
-    bp = p - b
-    d3, d4 = np.einsum("...i,...i", ab, bp), np.einsum("...i,...i", ac, bp)
-    cp = p - c
-    d5, d6 = np.einsum("...i,...i", ab, cp), np.einsum("...i,...i", ac, cp)
-    va, vb, vc = d3 * d6 - d5 * d4, d5 * d2 - d1 * d6, d1 * d4 - d3 * d2
-    denom = np.where(np.abs(va + vb + vc) > 1e-300, va + vb + vc, 1e-300)
-    v, w = vb / denom, vc / denom
-    out = a + v[..., None] * ab + w[..., None] * ac                      # inside the face
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t_ab = np.clip(d1 / np.where(d1 - d3 != 0, d1 - d3, 1), 0, 1)
-        t_ac = np.clip(d2 / np.where(d2 - d6 != 0, d2 - d6, 1), 0, 1)
-        t_bc = np.clip((d4 - d3) / np.where((d4 - d3) + (d5 - d6) != 0, (d4 - d3) + (d5 - d6), 1), 0, 1)
-    on_ab = (vc <= 0) & (d1 >= 0) & (d3 <= 0)
-    on_ac = (vb <= 0) & (d2 >= 0) & (d6 <= 0)
-    on_bc = (va <= 0) & ((d4 - d3) >= 0) & ((d5 - d6) >= 0)
-    out = np.where(on_bc[..., None], b + t_bc[..., None] * (c - b), out)
-    out = np.where(on_ac[..., None], a + t_ac[..., None] * ac, out)
-    out = np.where(on_ab[..., None], a + t_ab[..., None] * ab, out)
-    out = np.where(((d6 >= 0) & (d5 <= d6))[..., None], c, out)
-    out = np.where(((d3 >= 0) & (d4 <= d3))[..., None], b, out)
-    out = np.where(((d1 <= 0) & (d2 <= 0))[..., None], a, out)
-    return out
+def triangle_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """Distance (mm) from each point p to the triangle (a, b, c): all (..., 3), broadcast
+    together; returns (...). The point's projection on the plane if it falls inside, else the
+    nearest of the three edges."""
+    def dot(u, v):
+        return np.einsum("...i,...i", u, v)
+
+    n = np.cross(b - a, c - a)
+    nn = np.maximum(dot(n, n), 1e-300)
+    t = dot(p - a, n) / nn
+    q = p - t[..., None] * n
+    inside = (dot(np.cross(b - a, q - a), n) >= 0) & (dot(np.cross(c - b, q - b), n) >= 0) & \
+        (dot(np.cross(a - c, q - c), n) >= 0)
+
+    def to_edge(u, v):
+        uv = v - u
+        s = np.clip(dot(p - u, uv) / np.maximum(dot(uv, uv), 1e-300), 0.0, 1.0)
+        d = p - (u + s[..., None] * uv)
+        return dot(d, d)
+
+    edge = np.sqrt(np.minimum(np.minimum(to_edge(a, b), to_edge(b, c)), to_edge(c, a)))
+    return np.where(inside, np.abs(t) * np.sqrt(nn), edge)
 
 
 class TriangleDistance:
@@ -272,18 +266,25 @@ class TriangleDistance:
         from scipy.spatial import cKDTree
 
         self.tri = np.asarray(triangles, dtype=np.float64)
-        self.tree = cKDTree(self.tri.mean(axis=1)) if len(self.tri) else None
+        centres = self.tri.mean(axis=1)
+        self.radius = np.linalg.norm(self.tri - centres[:, None], axis=2).max(axis=1) if len(self.tri) else np.zeros(0)
+        self.tree = cKDTree(centres) if len(self.tri) else None
         self.k = min(k, len(self.tri))
 
     def __call__(self, points: np.ndarray) -> np.ndarray:
         points = np.asarray(points, dtype=np.float64)
         if self.tree is None or len(points) == 0:
             return np.full(len(points), np.inf)
-        _, idx = self.tree.query(points, k=self.k)
-        idx = np.asarray(idx).reshape(len(points), -1)
-        t = self.tri[idx]                                                    # (p, k, 3, 3)
-        q = closest_on_triangles(points[:, None], t[:, :, 0], t[:, :, 1], t[:, :, 2])
-        return np.linalg.norm(q - points[:, None], axis=2).min(axis=1)
+        centre, idx = self.tree.query(points, k=self.k)
+        centre, idx = np.asarray(centre).reshape(len(points), -1), np.asarray(idx).reshape(len(points), -1)
+        # a triangle whose bounding sphere lies beyond another triangle's farthest point cannot be nearest
+        r = self.radius[idx]
+        keep = centre - r <= (centre + r).min(axis=1, keepdims=True)
+        rows, cols = np.nonzero(keep)
+        t = self.tri[idx[rows, cols]]                                        # (kept, 3, 3)
+        out = np.full(len(points), np.inf)
+        np.minimum.at(out, rows, triangle_distance(points[rows], t[:, 0], t[:, 1], t[:, 2]))
+        return out
 
 
 DEPTH_ROUNDS = 3  # Newton-like rounds of true_depth_scale
@@ -319,8 +320,7 @@ def true_depth_scale(vertices: np.ndarray, faces: np.ndarray, directions: np.nda
         _, idx = tree.query(probes, k=k)
         idx = np.asarray(idx).reshape(len(probes), k)
         t = tri[idx]
-        dist = np.linalg.norm(closest_on_triangles(probes[:, None], t[:, :, 0], t[:, :, 1], t[:, :, 2])
-                              - probes[:, None], axis=2)
+        dist = triangle_distance(probes[:, None], t[:, :, 0], t[:, :, 1], t[:, :, 2])
         same_side = np.einsum("ikj,ij->ik", fn[idx], unit[lean]) < 0.3
         dist = np.where(same_side, dist, np.inf).min(axis=1)
         ok = np.isfinite(dist) & (dist > 1e-9)

@@ -150,13 +150,13 @@ def test_depth_limit_tells_a_thin_wall_from_a_convex_crease():
 
 
 def test_triangle_distance_is_exact():
-    """Closest points on triangles against a dense barycentric grid (random triangles)."""
-    from core.solids import TriangleDistance, closest_on_triangles
+    """Point-triangle distances against a dense barycentric grid (random triangles)."""
+    from core.solids import TriangleDistance, triangle_distance
 
     rng = np.random.default_rng(0)
     a, b, c = rng.normal(size=(3, 300, 3))
     p = rng.normal(size=(300, 3)) * 2
-    d = np.linalg.norm(closest_on_triangles(p, a, b, c) - p, axis=1)
+    d = triangle_distance(p, a, b, c)
     u = np.linspace(0, 1, 121)
     uu, vv = np.meshgrid(u, u)
     inside = uu + vv <= 1
@@ -166,7 +166,7 @@ def test_triangle_distance_is_exact():
     assert np.all(d <= brute + 1e-12) and np.all(brute - d < 0.03)
     tri = np.stack([a, b, c], axis=1)
     nearest = TriangleDistance(tri, k=300)(p[:20])
-    assert np.allclose(nearest, [np.linalg.norm(closest_on_triangles(q, a, b, c) - q, axis=1).min() for q in p[:20]])
+    assert np.allclose(nearest, [triangle_distance(q, a, b, c).min() for q in p[:20]])
 
 
 def test_true_depth_scale_puts_leaning_offsets_at_their_depth():
