@@ -201,7 +201,7 @@ def _layout_with_clearance(steps: InlayLayout, params: DecomposeParams, margin: 
     start = params.offsets()[0]
     layout, gaps, margin = cut_shells_with_clearance(steps, params.clearance, params.shell, start, margin=margin)
     gap = min(gaps.at_surface, gaps.at_depth)
-    _refuse_short(gaps, params)
+    _refuse_short(gaps, params, floor=FLOOR_SHARE * params.clearance)  # the finished parts are measured again
     rim = layout.rim_edges(0)
     widest = start + float(margin(layout.vertices[np.unique(rim)]).max()) if len(rim) else start
     if params.n_steps and widest >= params.inlay:

@@ -1,9 +1,9 @@
 """Fabrication stage by stage in FreeCAD: Cuts -> Connectors -> Labels -> Build (api.make_cuts,
 make_connectors, make_labels, make_build), headless.
 
-One script (this venv's Python with ``import_freecad()``) grows 12 cells on the built-in vase,
-decomposes, runs the four stages and, for comparison, the one-object Fabrication with the same
-parameters; then changes one stage's parameter at a time and records which stages ran again;
+One script (this venv's Python with ``import_freecad()``) grows 8 cells on a shared model (the
+Stanford bunny scaled to 300 mm), decomposes, runs the four stages and, for comparison, the
+one-object Fabrication with the same parameters; then changes one stage's parameter at a time and records which stages ran again;
 saves. A second process reopens the document: nothing runs, the Build exports the same parts.
 Last, ``api.remove`` of the Cuts removes every stage after it and everything they generated.
 """
@@ -15,12 +15,14 @@ import sys
 
 import pytest
 
+from conftest import shared_model_path
 from test_freecad_addon import ROOT, _run
 from test_freecad_tessellation import _env, _result
 
 from freecad_workbench.freecad_import import find_freecad_lib
 
-BUILD_VOLUME = (150.0, 150.0, 80.0)
+BUILD_VOLUME = (380.0, 284.0, 380.0)  # HP 5200
+SIZE = 300.0  # mm: the bunny's largest extent
 
 COMMON = r"""
 import json, os, sys, traceback
@@ -39,16 +41,22 @@ def part_volumes(labels):
 BUILD = COMMON + r"""
 FCSTD, RESULT = sys.argv[1:3]
 BUILD_VOLUME = tuple(json.loads(sys.argv[3]))
+MODEL, SIZE = sys.argv[4], float(sys.argv[5])
 out = {}
 try:
     from core.errors import ParameterError
-    from core.models import default_model
+    from core.mesh import load_mesh
     from freecad_workbench.features.meshconv import freecad_mesh
 
+    mesh = load_mesh(MODEL)
+    v = mesh.vertices - mesh.vertices.min(axis=0)
     doc = App.newDocument("Stages")
-    tess = api.make_tessellation(doc, freecad_mesh(*default_model()), cells=12, backend="numpy")
+    source = doc.addObject("Mesh::Feature", "Bunny")
+    source.Mesh = freecad_mesh(v * (SIZE / float(v.max(axis=0).max())), mesh.faces)
+    tess = api.make_tessellation(doc, source, cells=8, placement="voxel", backend="auto")
     dec = api.make_decomposition(tess)
     doc.recompute()
+    out["dec_status"] = dec.Status
     n_before = len(doc.Objects)
     bad = {}
     for what, call in (("connectors_of_dec", lambda: api.make_connectors(dec)),
@@ -94,15 +102,15 @@ try:
     doc.recompute()
     out["runs_after_connector"] = runs(*stages)
     out["pin_status"] = con.Status
-    con.Connector = "snap"
-    doc.recompute()
     first = json.loads(cuts.Report)["cuts"]
     enabled = [c for c in first if c["enabled"]]
     a, b = enabled[0]["cells"]
     api.adjust_cut(cuts, (a, b), enabled=False)
     out["runs_after_adjust"] = runs(*stages)
     out["cut_count_after_adjust"] = [len(enabled), cuts.CutCount]
-    cuts.CutAdjustments = []
+    cuts.CutAdjustments = []  # everything back as it was: one more run of each stage
+    con.Connector = "snap"
+    build.Spacing = 3.0
     doc.recompute()
     out["final_runs"] = runs(*stages)
     out["final_volumes"] = part_volumes(lab)
@@ -147,6 +155,7 @@ def chain(tmp_path_factory):
         pytest.skip("FreeCAD's Python modules are not installed (Debian: apt-get install freecad-python3)")
     for module in ("manifold3d", "cadquery", "pyamg"):
         pytest.importorskip(module, reason=f"fabrication needs {module}")
+    model = shared_model_path("stanford-bunny")
     work = tmp_path_factory.mktemp("fc_stages")
     (work / "home").mkdir()
     env = _env(work / "home", TESSERA_ROOT=str(ROOT))
@@ -154,7 +163,7 @@ def chain(tmp_path_factory):
     (work / "reopen.py").write_text(REOPEN)
     fcstd = work / "stages.FCStd"
     run = _run([sys.executable, str(work / "build.py"), str(fcstd), str(work / "build.json"),
-                json.dumps(BUILD_VOLUME)], env, work, timeout=500)
+                json.dumps(BUILD_VOLUME), str(model), str(SIZE)], env, work, timeout=600)
     built = _result(work / "build.json", run)
     run2 = _run([sys.executable, str(work / "reopen.py"), str(fcstd), str(work / "reopen.json"),
                  str(work / "export")], env, work, timeout=300)
@@ -162,13 +171,18 @@ def chain(tmp_path_factory):
     return built, reopened
 
 
+def dec_ok(built) -> bool:
+    return built["dec_status"].startswith("ok: 8 shells")
+
+
 def test_the_four_stages_make_the_fabrications_parts(chain):
     built, _ = chain
     assert all(s.startswith("ok") for s in built["status"]), built["status"]
     assert built["runs"] == [1, 1, 1, 1]
     c = built["counts"]
-    assert c["cuts"] >= 1 and c["pieces"] >= 2 and c["joined"] >= 1 and c["shells"] == 12
-    assert c["parts"] == 12 + c["pieces"] and c["builds"] >= 1 and 0 < c["density"] < 1
+    assert dec_ok(built), built["dec_status"]
+    assert c["cuts"] >= 1 and c["pieces"] >= 2 and c["joined"] >= 1 and c["shells"] == 8
+    assert c["parts"] == 8 + c["pieces"] and c["builds"] >= 1 and 0 < c["density"] < 1
     assert built["solid"], "every part is a closed manifold solid"
     assert built["volumes"] == pytest.approx(built["fab_volumes"]) and len(built["volumes"]) == c["parts"], \
         "the stages make what the one-object Fabrication makes"
@@ -188,10 +202,11 @@ def test_a_change_recomputes_from_its_stage_on(chain):
     assert built["spacing_status"].startswith("ok")
     assert built["runs_after_connector"] == [1, 2, 2, 3], "Connector: joined, numbered, packed again"
     assert built["pin_status"].startswith("ok")
-    assert built["runs_after_adjust"][0] == 2 and built["runs_after_adjust"][3] >= 5
+    assert built["runs_after_adjust"] == [2, 3, 3, 4], "a cut switched off: all four again"
     before, after = built["cut_count_after_adjust"]
     assert after == before - 1, "the cut switched off by hand"
-    assert built["final_volumes"] == pytest.approx(built["volumes"])
+    assert built["final_runs"] == [3, 4, 4, 5]
+    assert built["final_volumes"] == pytest.approx(built["volumes"]), "set back, the same parts again"
 
 
 def test_reopened_stages_do_not_run_and_export_the_same_parts(chain):
