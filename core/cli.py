@@ -287,6 +287,9 @@ def cmd_decompose(args) -> int:
         log.warning("the skeleton is only %.2f mm wide in places (not %g mm): a border stopped retreating where its "
                     "cell meets its neighbours (see border_width_mm in report.json)", report["border_width_mm"]["min"],
                     params.border)
+    if report["min_gap_mm"] < params.clearance - 0.01:
+        log.warning("the smallest gap between a shell and the skeleton is %.2f mm, not %g mm (measured exactly on "
+                    "the parts; see report.json)", report["min_gap_mm"], params.clearance)
     for key, where in (("side_gap", "beside"), ("gap_below", "under")):
         gap, at = report[f"{key}_mm"], report.get(f"{key}_at_mm")
         if gap < params.clearance - 0.01:

@@ -51,6 +51,7 @@ class Decomposition:
     below_gap: float = float("inf")
     below_point: np.ndarray | None = None
     side_point: np.ndarray | None = None
+    exact_gap: float = float("inf")  # mm, manifold3d's min gap between shells and skeleton (up to the clearance)
 
     @property
     def parts(self) -> list[Part]:
@@ -84,6 +85,7 @@ class Decomposition:
             "shell_offset_mm": self.shell_offset,
             "side_gap_mm": self.side_gap,
             "side_gap_at_mm": None if self.side_point is None else [float(x) for x in self.side_point],
+            "min_gap_mm": self.exact_gap,
             "gap_below_mm": self.gap_below(),
             "gap_below_at_mm": None if self.below_point is None else [float(x) for x in self.below_point],
             "border_width_mm": {"min": float(self.retraction.width.min()), "max": float(self.retraction.width.max())},
@@ -175,10 +177,38 @@ def decompose(tess: Tessellation, params: DecomposeParams | None = None, backend
     _refuse_short(walls, params, floor=FLOOR_SHARE * params.clearance)  # a little short: reported, not refused
     side_point = walls.points[int(np.argmin(walls.gap))] if len(walls.gap) else None
     skeleton = _split_components(whole)
+    say(0.9, "checking the gaps between the parts")
+    exact = _exact_gap(shells, whole, params)
+    lap("gap check")
     say(1.0, "done")
     return Decomposition(tess, params, retraction, layout, shells, skeleton, offset, gap, timings,
                          below_gap=below.gap if below is not None else float(params.clearance),
-                         below_point=below.point if below is not None else None, side_point=side_point)
+                         below_point=below.point if below is not None else None, side_point=side_point,
+                         exact_gap=exact)
+
+
+def _exact_gap(shells: list[Part], skeleton: Part, params: DecomposeParams) -> float:
+    """The smallest gap (mm) between any shell and the skeleton, exact (manifold3d ``min_gap``,
+    searched up to the clearance: a larger gap reads as the clearance). A shell nearer the
+    skeleton than FLOOR_SHARE of the clearance (touching or overlapping it: a crease the sampled
+    measurements missed) is refused by name."""
+    import manifold3d as m3d
+
+    def manifold(part: Part):
+        return m3d.Manifold(m3d.Mesh(vert_properties=part.vertices.astype(np.float32),
+                                     tri_verts=part.faces.astype(np.uint32)))
+
+    frame = manifold(skeleton)
+    search = float(params.clearance)
+    gap = float(m3d.Manifold.compose([manifold(p) for p in shells]).min_gap(frame, search)) if shells else search
+    if gap < FLOOR_SHARE * params.clearance:
+        worst = min(shells, key=lambda p: manifold(p).min_gap(frame, search))
+        lo, hi = worst.vertices.min(axis=0), worst.vertices.max(axis=0)
+        raise TesseraError(f"{worst.name} comes within {gap:.2f} mm of the skeleton (the clearance is "
+                           f"{params.clearance:g} mm) somewhere in ({lo[0]:.0f}..{hi[0]:.0f}, {lo[1]:.0f}..{hi[1]:.0f}, "
+                           f"{lo[2]:.0f}..{hi[2]:.0f}) mm, where the surface bends too sharply for the offsets; "
+                           "smooth the model there, use fewer --steps or a thinner --shell")
+    return gap
 
 
 def _steps_layout(tess: Tessellation, retraction: Retraction, params: DecomposeParams) -> InlayLayout:

@@ -241,7 +241,8 @@ def test_running_again_replaces_the_part_layers_and_keeps_the_transform():
 
 def test_decompose_a_shared_model_scaled_by_a_native_filter():
     """The Stanford bunny (a shared test model) scaled to 300 mm by MeshLab's own transform
-    filter, then tessellated and decomposed: one layer per part, each a closed two-manifold."""
+    filter, then tessellated and decomposed: one layer per part, each a closed two-manifold, and
+    the exact gap between shells and skeleton reported."""
     from conftest import shared_model_path
 
     ms = pymeshlab.MeshSet()
@@ -249,7 +250,7 @@ def test_decompose_a_shared_model_scaled_by_a_native_filter():
     box = ms.current_mesh().bounding_box()
     ms.apply_filter("compute_matrix_from_scaling_or_normalization", axisx=300.0 / box.dim_x() if box.dim_x() >= max(
         box.dim_y(), box.dim_z()) else 300.0 / max(box.dim_y(), box.dim_z()), uniformflag=True)
-    tf.tessellate(ms, cells=30, placement="voxel", seed=0)
+    tf.tessellate(ms, cells=40, placement="voxel", seed=0)  # 30 cells: a shell touches the skeleton (refused)
     report = decompose(ms)
     layers = part_layers(ms)
     assert len(layers) == len(report["parts"]) == report["cells"] + len([p for p in report["parts"] if p["cell"] < 0])
@@ -257,3 +258,4 @@ def test_decompose_a_shared_model_scaled_by_a_native_filter():
         ms.set_current_mesh(layer)
         topo = ms.get_topological_measures()
         assert topo["boundary_edges"] == 0 and topo["is_mesh_two_manifold"], ms.current_mesh().label()
+    assert report["min_gap_mm"] >= 0.5 * report["parameters"]["clearance"], report["min_gap_mm"]

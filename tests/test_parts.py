@@ -189,3 +189,23 @@ def test_true_depth_scale_puts_leaning_offsets_at_their_depth():
     assert np.all(to_mesh(v + lean)[ok] < 0.9), "unscaled, the offset is only cos(30) deep"
     plain = true_depth_scale(v, f, -n, 1.0)
     assert np.allclose(plain, 1.0)
+
+
+def test_a_shell_touching_the_skeleton_is_refused_by_name():
+    """The last check on the parts is exact (manifold3d min_gap): a shell 0.1 mm from the
+    skeleton is refused with its name; 0.45 mm away it passes and reads as the clearance."""
+    import trimesh
+
+    from core.decompose import _exact_gap
+    from core.errors import TesseraError
+    from core.parts import Part
+
+    def box(name, x0):
+        b = trimesh.creation.box((10.0, 10.0, 2.0))
+        b.apply_translation((x0 + 5.0, 0.0, 0.0))
+        return Part(name, np.asarray(b.vertices), np.asarray(b.faces), 0, float(b.volume))
+
+    skeleton = box("skeleton", -10.0)
+    with pytest.raises(TesseraError, match="shell_007 comes within 0.10 mm"):
+        _exact_gap([box("shell_003", 5.0), box("shell_007", 0.1)], skeleton, PARAMS)
+    assert _exact_gap([box("shell_003", 0.45)], skeleton, PARAMS) == pytest.approx(PARAMS.clearance)
