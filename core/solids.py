@@ -10,6 +10,7 @@ solid as long as the depth stays below the local radius of curvature (checked af
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 
@@ -179,8 +180,6 @@ def depth_limit(vertices: np.ndarray, faces: np.ndarray, directions: np.ndarray,
     not count: a sliver turns over at a depth of about its width, but what it folds is no wider
     than itself.
     """
-    from scipy.spatial import cKDTree
-
     fold = fold_depth(vertices, faces, directions)
     edges = np.linalg.norm(vertices[faces] - vertices[np.roll(faces, 1, axis=1)], axis=2)  # (m, 3)
     cross = np.cross(vertices[faces[:, 1]] - vertices[faces[:, 0]], vertices[faces[:, 2]] - vertices[faces[:, 0]])
@@ -190,19 +189,9 @@ def depth_limit(vertices: np.ndarray, faces: np.ndarray, directions: np.ndarray,
     limit = np.full(len(vertices), np.inf)
     for k in range(3):
         np.minimum.at(limit, faces[:, k], 0.9 * fold)
-    normals = cross / np.maximum(area2, 1e-300)[:, None]
     probes = vertices + depth * directions
-    k = min(OPPOSITE_CANDIDATES, len(faces))
-    centre_dist, idx = cKDTree(vertices[faces].mean(axis=1)).query(probes, k=k)
-    centre_dist, idx = np.asarray(centre_dist).reshape(len(probes), k), np.asarray(idx).reshape(len(probes), k)
-    near = np.full(len(probes), np.inf)
-    # only where some face centre is near enough can a triangle be nearer than the depth
-    rows = np.flatnonzero(centre_dist[:, 0] < depth + edges.max(initial=0.0))
-    if len(rows):
-        tri = vertices[faces[idx[rows]]]                                 # (r, k, 3, 3)
-        dist = triangle_distance(probes[rows, None], tri[:, :, 0], tri[:, :, 1], tri[:, :, 2])
-        facing = np.einsum("ikj,ij->ik", normals[idx[rows]], directions[rows]) > 0.3
-        near[rows] = np.where(facing, dist, np.inf).min(axis=1)
+    surface = TriangleDistance(vertices[faces], k=OPPOSITE_CANDIDATES)
+    near = surface(probes, directions, facing=lambda cos: cos > 0.3)   # opposite walls only
     thin = near < 0.95 * depth
     wall = depth + near[thin]
     limit[thin] = np.minimum(limit[thin], np.minimum(0.45 * wall, 0.5 * (wall - apart)))
@@ -260,7 +249,8 @@ def triangle_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray
 class TriangleDistance:
     """Euclidean distance (mm) from points to a triangle set (m, 3, 3): the ``k`` triangles whose
     centres are nearest a point are measured exactly (enough where the triangles are no larger
-    than a few times the distances that matter)."""
+    than a few times the distances that matter). ``normals`` (m, 3): the triangles' unit normals
+    (from their winding)."""
 
     def __init__(self, triangles: np.ndarray, k: int = 8) -> None:
         from scipy.spatial import cKDTree
@@ -268,18 +258,27 @@ class TriangleDistance:
         self.tri = np.asarray(triangles, dtype=np.float64)
         centres = self.tri.mean(axis=1)
         self.radius = np.linalg.norm(self.tri - centres[:, None], axis=2).max(axis=1) if len(self.tri) else np.zeros(0)
+        n = np.cross(self.tri[:, 1] - self.tri[:, 0], self.tri[:, 2] - self.tri[:, 0]) if len(self.tri) else np.zeros((0, 3))
+        self.normals = n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
         self.tree = cKDTree(centres) if len(self.tri) else None
         self.k = min(k, len(self.tri))
 
-    def __call__(self, points: np.ndarray) -> np.ndarray:
+    def __call__(self, points: np.ndarray, directions: np.ndarray | None = None,
+                 facing: Callable[[np.ndarray], np.ndarray] | None = None) -> np.ndarray:
+        """(p,) distance of each point (p, 3) to the nearest triangle; with ``directions`` (p, 3)
+        and ``facing`` (cosines (p, k) -> bool), only the triangles whose normal's cosine with the
+        point's direction it accepts count (inf where none does)."""
         points = np.asarray(points, dtype=np.float64)
         if self.tree is None or len(points) == 0:
             return np.full(len(points), np.inf)
         centre, idx = self.tree.query(points, k=self.k)
         centre, idx = np.asarray(centre).reshape(len(points), -1), np.asarray(idx).reshape(len(points), -1)
-        # a triangle whose bounding sphere lies beyond another triangle's farthest point cannot be nearest
         r = self.radius[idx]
-        keep = centre - r <= (centre + r).min(axis=1, keepdims=True)
+        if facing is not None:
+            unit = directions / np.maximum(np.linalg.norm(directions, axis=1, keepdims=True), 1e-300)
+            centre = np.where(facing(np.einsum("pkj,pj->pk", self.normals[idx], unit)), centre, np.inf)
+        # a triangle whose bounding sphere lies beyond another triangle's farthest point cannot be nearest
+        keep = np.isfinite(centre) & (centre - r <= (centre + r).min(axis=1, keepdims=True))
         rows, cols = np.nonzero(keep)
         t = self.tri[idx[rows, cols]]                                        # (kept, 3, 3)
         out = np.full(len(points), np.inf)
@@ -302,13 +301,7 @@ def true_depth_scale(vertices: np.ndarray, faces: np.ndarray, directions: np.nda
     does not point along the direction: not the opposite wall of a thin part) and the factor
     corrected ``DEPTH_ROUNDS`` times, within [1, cap].
     """
-    from scipy.spatial import cKDTree
-
-    tri = vertices[faces]
-    fn = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-    fn /= np.maximum(np.linalg.norm(fn, axis=1, keepdims=True), 1e-300)
-    tree = cKDTree(tri.mean(axis=1))
-    k = min(OPPOSITE_CANDIDATES, len(faces))
+    surface = TriangleDistance(vertices[faces], k=OPPOSITE_CANDIDATES)
     scale = np.ones(len(vertices))
     unit = directions / np.maximum(np.linalg.norm(directions, axis=1, keepdims=True), 1e-300)
     # where the direction is the normal (within 3 degrees) the offset is true already
@@ -317,12 +310,7 @@ def true_depth_scale(vertices: np.ndarray, faces: np.ndarray, directions: np.nda
         if len(lean) == 0:
             break
         probes = vertices[lean] + (scale[lean] * depth)[:, None] * directions[lean]
-        _, idx = tree.query(probes, k=k)
-        idx = np.asarray(idx).reshape(len(probes), k)
-        t = tri[idx]
-        dist = triangle_distance(probes[:, None], t[:, :, 0], t[:, :, 1], t[:, :, 2])
-        same_side = np.einsum("ikj,ij->ik", fn[idx], unit[lean]) < 0.3
-        dist = np.where(same_side, dist, np.inf).min(axis=1)
+        dist = surface(probes, directions[lean], facing=lambda cos: cos < 0.3)  # the same side only
         ok = np.isfinite(dist) & (dist > 1e-9)
         scale[lean[ok]] = np.clip(scale[lean[ok]] * depth / dist[ok], 1.0, cap)
     return scale

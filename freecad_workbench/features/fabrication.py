@@ -128,22 +128,28 @@ def _rename(message: str) -> str:
     return property_names(property_names(message, _OPTION_NAMES))
 
 
-def fabricate_params(obj):
-    """The ``core.fabricate.FabricateParams`` of a Fabrication object (raises ParameterError)."""
+def cut_choice(obj) -> dict:
+    """The cut fields of ``FabricateParams`` from an object's ``Cuts``, ``CutsFile``,
+    ``CutAdjustments`` and ``BuildVolume`` (a Fabrication or a Cuts stage; raises ParameterError)."""
     from core.errors import ParameterError
-    from core.fabricate import FabricateParams
 
-    volume = obj.BuildVolume
     cuts = str(obj.Cuts)
     if cuts == "file":
         cuts = str(obj.CutsFile or "")
         if not cuts or not os.path.isfile(cuts):
             raise ParameterError(f"Cuts is 'file' but CutsFile {cuts!r} is not a file; choose a "
                                  "cuts file (cuts.json of an export) or set Cuts to all or fit")
+    volume = obj.BuildVolume
     adjust = tuple(parse_adjustment(line) for line in getattr(obj, "CutAdjustments", []) if line.strip())
-    return FabricateParams(build_volume=(volume.x, volume.y, volume.z), cuts=cuts,
-                           connector=str(obj.Connector).strip(), spacing=mm(obj.Spacing),
-                           labels=bool(obj.Labels), adjust=adjust)
+    return {"cuts": cuts, "adjust": adjust, "build_volume": (volume.x, volume.y, volume.z)}
+
+
+def fabricate_params(obj):
+    """The ``core.fabricate.FabricateParams`` of a Fabrication object (raises ParameterError)."""
+    from core.fabricate import FabricateParams
+
+    return FabricateParams(connector=str(obj.Connector).strip(), spacing=mm(obj.Spacing),
+                           labels=bool(obj.Labels), **cut_choice(obj))
 
 
 def parse_adjustment(line: str) -> dict:
@@ -492,5 +498,5 @@ def is_fabrication(obj) -> bool:
     return proxy_of(obj, TYPE) is not None
 
 
-__all__ = ["TYPE", "Fabrication", "PROPERTIES", "CUT_MODES", "fabricate_params", "export",
+__all__ = ["TYPE", "Fabrication", "PROPERTIES", "CUT_MODES", "cut_choice", "fabricate_params", "export",
            "is_fabrication", "report_of", "connector_frames", "cut_slab_brep", "placed_mesh"]

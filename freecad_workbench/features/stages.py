@@ -41,7 +41,7 @@ import FreeCAD
 from freecad_workbench.features.base import HIDDEN, READ_ONLY, PropertySpec, proxy_of
 from freecad_workbench.features.decomposition import CachedStage, StageProgress, file_digest, mm, sync_children
 from freecad_workbench.features.fabrication import (
-    CUT_MODES, _rename, build_children, connector_children, cut_plane_children, parse_adjustment,
+    CUT_MODES, _rename, build_children, connector_children, cut_choice, cut_plane_children,
     part_children, report_of, set_build_results,
 )
 
@@ -197,18 +197,7 @@ class Cuts(Stage):
             obj.setEditorMode("CutsFile", 0 if obj.Cuts == "file" else READ_ONLY)
 
     def own_params(self, obj) -> dict:
-        from core.errors import ParameterError
-        import os
-
-        cuts = str(obj.Cuts)
-        if cuts == "file":
-            cuts = str(obj.CutsFile or "")
-            if not cuts or not os.path.isfile(cuts):
-                raise ParameterError(f"Cuts is 'file' but CutsFile {cuts!r} is not a file; choose a cuts file "
-                                     "(cuts.json of an export) or set Cuts to all or fit")
-        v = obj.BuildVolume
-        adjust = tuple(parse_adjustment(line) for line in obj.CutAdjustments if line.strip())
-        return {"cuts": cuts, "adjust": adjust, "build_volume": (v.x, v.y, v.z)}
+        return cut_choice(obj)
 
     def params(self, obj):
         from core.fabricate import FabricateParams
