@@ -36,28 +36,41 @@ class RimGaps:
     at_depth: float
 
 
-def rim_gaps(layout: InlayLayout, depth: float) -> RimGaps:
+def rim_gaps(layout: InlayLayout, depth: float, gap: float = 0.0) -> RimGaps:
     """Measure the gap between the shells' edge (layout offset 0) and the skeleton's border
-    wall, at the surface and ``depth`` mm down (the shell's bottom), each against the border
-    polyline at the same depth (quick, for the cut is repeated on it; :func:`wall_gaps`
-    measures the finished parts, at every depth between)."""
+    wall: rim points at the surface and down to ``depth`` mm (the shell's bottom) against the
+    wall's triangles, from the border at the surface down to its foot (``depth`` plus the
+    mitred ``gap`` under the shells). Where the offset directions lean along the border (a
+    crease) the wall between its top and its foot is nearer than either. Quick, for the cut is
+    repeated on it; :func:`wall_gaps` measures the finished parts, treads included."""
+    from .solids import TriangleDistance
+
     rim = layout.rim_edges(0)
-    if len(rim) == 0:
+    border = layout.border_edges()
+    if len(rim) == 0 or len(border) == 0:
         return RimGaps(np.zeros((0, 3)), np.zeros(0), np.inf, np.inf)
+    top, foot = layout.vertices, layout.vertices + layout.displacement(depth, gap)
+    a, b = border[:, 0], border[:, 1]
+    wall = TriangleDistance(np.concatenate([np.stack([top[a], foot[a], foot[b]], axis=1),
+                                            np.stack([top[a], foot[b], top[b]], axis=1)]))
+    return _gaps_along_rim(layout, rim, wall, depth, RIM_DEPTHS)
+
+
+RIM_DEPTHS = (0.5, 1.0)  # depths below the surface where rim_gaps measures, as shares of the shell's thickness
+
+
+def _gaps_along_rim(layout: InlayLayout, rim: np.ndarray, distance, depth: float, shares) -> RimGaps:
+    """Gaps from points along the rim edges (SAMPLES along each, at the surface and at ``shares``
+    of ``depth`` below it) to what ``distance`` (points (p, 3) -> (p,) mm) measures."""
     t = np.asarray(SAMPLES)
     a, b = rim[:, 0], rim[:, 1]
-    cells = np.repeat(layout.vertex_cell[a], len(t))
 
     def along(values: np.ndarray) -> np.ndarray:
         return (values[a][:, None] * (1 - t)[None, :, None] + values[b][:, None] * t[None, :, None]).reshape(-1, 3)
 
     surface_pts = along(layout.vertices)
-    border = layout.border_edges()
-    g0 = layout.to_border(surface_pts, cells)
-    shifted = layout.vertices + depth * layout.directions
-    wall = SegmentDistance(np.stack([shifted[border[:, 0]], shifted[border[:, 1]]], axis=1),
-                           groups=layout.vertex_cell[border[:, 0]])
-    g1 = wall(along(shifted), cells)
+    g0 = distance(surface_pts)
+    g1 = np.min([distance(along(layout.vertices + layout.displacement(share * depth))) for share in shares], axis=0)
     return RimGaps(surface_pts, np.minimum(g0, g1), float(g0.min()), float(g1.min()))
 
 
@@ -98,45 +111,35 @@ def cut_shells_with_clearance(steps: InlayLayout, clearance: float, depth: float
         h = float(np.median(np.linalg.norm(edges[:, 0] - edges[:, 1], axis=1)))
         margin = LocalMargin(radius=max(3 * h, 4 * clearance))
     layout = steps.cut(start, margin, first=True)
-    gaps = rim_gaps(layout, depth)
+    gaps = rim_gaps(layout, depth, clearance)
     for _ in range(rounds):
         short = gaps.gap < clearance + TARGET_SLACK
         if not short.any():
             break
         margin.add(gaps.points[short], clearance + 2 * TARGET_SLACK - gaps.gap[short])
         layout = steps.cut(start, margin, first=True)
-        gaps = rim_gaps(layout, depth)
+        gaps = rim_gaps(layout, depth, clearance)
     return layout, gaps, margin
 
 
 def wall_gaps(layout: InlayLayout, skeleton_vertices: np.ndarray, skeleton_faces: np.ndarray,
-              depth: float) -> RimGaps:
+              depth: float, clearance: float) -> RimGaps:
     """The gap between each shell's side wall and the skeleton as built (its triangles): points
     along the shell's rim, at the surface and at DEPTH_SAMPLES of the shell's ``depth`` (mm). The
     skeleton's steps are only final once the gap under the shells is set, which moves the wall's
-    lower end; this measures what the parts are."""
+    lower end; this measures what the parts are, exactly up to twice the ``clearance`` (mm)."""
     from .solids import TriangleDistance
 
     rim = layout.rim_edges(0)
     if len(rim) == 0:
         return RimGaps(np.zeros((0, 3)), np.zeros(0), np.inf, np.inf)
-    t = np.asarray(SAMPLES)
-    a, b = rim[:, 0], rim[:, 1]
-
-    def along(values: np.ndarray) -> np.ndarray:
-        return (values[a][:, None] * (1 - t)[None, :, None] + values[b][:, None] * t[None, :, None]).reshape(-1, 3)
-
-    skeleton = TriangleDistance(skeleton_vertices[skeleton_faces])
-    surface_pts = along(layout.vertices)
-    g0 = skeleton(surface_pts)
-    g1 = np.min([skeleton(along(layout.vertices + share * depth * layout.directions)) for share in DEPTH_SAMPLES],
-                axis=0)
-    return RimGaps(surface_pts, np.minimum(g0, g1), float(g0.min()), float(g1.min()))
+    return _gaps_along_rim(layout, rim, TriangleDistance(skeleton_vertices[skeleton_faces]), depth, DEPTH_SAMPLES)
 
 
 # --------------------------------------------------------------------------- below the shells
 
 GAP_ROUNDS = 6  # rounds of measuring the gap under the shells and deepening the step below
+SLIVER_CANDIDATES = 16  # triangles measured per point between the sheets (the steps' cuts leave slivers)
 MAX_GAP_MITER = 4.0  # the clearance under a shell is lengthened at most this many times
 
 
@@ -144,11 +147,22 @@ MAX_GAP_MITER = 4.0  # the clearance under a shell is lengthened at most this ma
 class BelowGaps:
     """The clearance under the shells: miter (n,), the factor on the clearance per vertex that
     keeps it; gap, the smallest gap measured (mm) between a shell's bottom and the step below;
-    point (3,) where (mm, on the surface)."""
+    point (3,) where (mm, on the surface); vertex_gap (n,) the gap measured at each vertex of the
+    step under the shells (mm; inf elsewhere)."""
 
     miter: np.ndarray
     gap: float
     point: np.ndarray
+    vertex_gap: np.ndarray
+
+    def without(self, gone: np.ndarray, vertices: np.ndarray, clearance: float) -> "BelowGaps":
+        """These gaps less the vertices ``gone`` (n,) bool (where the steps retreated);
+        ``vertices`` (n, 3) mm, to say where the smallest is; ``clearance`` (mm) stands for the
+        gap where no step is left under a shell."""
+        kept = np.where(gone, np.inf, self.vertex_gap)
+        worst = int(np.argmin(kept))
+        gap = float(kept[worst]) if np.isfinite(kept[worst]) else float(clearance)
+        return BelowGaps(self.miter, gap, vertices[worst], kept)
 
 
 def gaps_below_shells(layout: InlayLayout, shell: float, clearance: float, keep: float = 0.0,
@@ -169,14 +183,15 @@ def gaps_below_shells(layout: InlayLayout, shell: float, clearance: float, keep:
 
     miter = np.asarray(layout.miter, dtype=np.float64).copy()
     room = np.maximum(miter, (np.asarray(layout.limit) - shell - keep) / max(clearance, 1e-9))  # (n,) the most it may grow
-    under = layout.beyond[:, 0] & layout.within(1) if layout.beyond.shape[1] > 1 else np.zeros(len(layout.faces), bool)
+    # the step's top under the shells and between them and the skeleton's wall
+    under = layout.footprint(1) & (layout.cell >= 0) if layout.beyond.shape[1] > 1 else np.zeros(len(layout.faces), bool)
     if not under.any() or clearance <= 0:
-        return BelowGaps(miter, float(clearance), np.zeros(3))
+        return BelowGaps(miter, float(clearance), np.zeros(3), np.full(len(miter), np.inf))
     shell_faces = layout.faces[layout.beyond[:, 0]]
-    step_faces = layout.faces[layout.within(1) & (layout.cell >= 0)]
+    step_faces = layout.faces[under]
     moving = np.unique(layout.faces[under])
     bottom = layout.vertices + shell * layout.directions
-    below = TriangleDistance(bottom[shell_faces])
+    below = TriangleDistance(bottom[shell_faces], k=SLIVER_CANDIDATES)
     spread = _averaging(len(layout.vertices), layout.faces)
     target = clearance + TARGET_SLACK
     gap = np.full(len(moving), np.inf)
@@ -184,7 +199,7 @@ def gaps_below_shells(layout: InlayLayout, shell: float, clearance: float, keep:
     for _ in range(rounds + 1):
         top = layout.vertices + (shell + miter * clearance)[:, None] * layout.directions
         v = moving[check]
-        gap[check] = np.minimum(below(top[v]), TriangleDistance(top[step_faces])(bottom[v]))
+        gap[check] = np.minimum(below(top[v]), TriangleDistance(top[step_faces], k=SLIVER_CANDIDATES)(bottom[v]))
         short = gap < target
         if not short.any() or _ == rounds:
             break
@@ -196,4 +211,6 @@ def gaps_below_shells(layout: InlayLayout, shell: float, clearance: float, keep:
         changed = miter != before
         check = changed[moving] | (spread @ changed.astype(float) > 0)[moving]
     worst = int(np.argmin(gap))
-    return BelowGaps(miter, float(gap[worst]), layout.vertices[moving[worst]])
+    vertex_gap = np.full(len(miter), np.inf)
+    vertex_gap[moving] = gap
+    return BelowGaps(miter, float(gap[worst]), layout.vertices[moving[worst]], vertex_gap)

@@ -14,9 +14,9 @@ from typing import Callable
 import numpy as np
 
 from .errors import ParameterError, TesseraError
-from .clearance import TARGET_SLACK, LocalMargin, cut_shells_with_clearance, gaps_below_shells, wall_gaps
+from .clearance import TARGET_SLACK, BelowGaps, LocalMargin, cut_shells_with_clearance, gaps_below_shells, wall_gaps
 from .inlay import InlayLayout, SurfaceOffsets, inlay_layout
-from .parts import DecomposeParams, Part, shell_parts, skeleton_part
+from .parts import DecomposeParams, Part, shell_parts, skeleton_part, step_retreat, steps_misfit
 from .reversal import Retraction, border_distance, cell_depth, retract
 from .solids import check_solid, slab_between
 from .tessellation import Tessellation
@@ -63,6 +63,15 @@ class Decomposition:
         mould variant, which has no step under the shells."""
         return float(self.below_gap if self.params.n_steps else self.params.clearance)
 
+    def steps_left_out(self) -> dict:
+        """Where the steps retreated from under the shells (no room for them): the area (mm^2)
+        of the surface above, and the cells it lies in."""
+        lay = self.layout
+        gone = lay.retreat if lay.retreat is not None else np.zeros(len(lay.faces), dtype=bool)
+        tri = lay.vertices[lay.faces[gone]]
+        area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1).sum()
+        return {"area_mm2": float(area), "cells": sorted(int(c) for c in np.unique(lay.cell[gone]))}
+
     def solid_skin_volume(self) -> float:
         """mm^3 of a solid skin of the same outer surface and the shell's thickness."""
         layout = self.layout
@@ -89,6 +98,7 @@ class Decomposition:
             "gap_below_mm": self.gap_below(),
             "gap_below_at_mm": None if self.below_point is None else [float(x) for x in self.below_point],
             "border_width_mm": {"min": float(self.retraction.width.min()), "max": float(self.retraction.width.max())},
+            "steps_left_out": self.steps_left_out(),
             "parts": [part_entry(p) for p in self.parts],
             "timings_s": dict(self.timings),
         }
@@ -153,20 +163,18 @@ def decompose(tess: Tessellation, params: DecomposeParams | None = None, backend
     lap("retraction")
     say(0.35, "cutting the inlay layout")
     steps = _steps_layout(tess, retraction, params)
-    margin = None
+    margin, crowded = None, None
     for final in range(FINAL_ROUNDS + 1):
         layout, offset, gap, margin = _layout_with_clearance(steps, params, margin)
-        below = gaps_below_shells(layout, params.shell, params.clearance, keep=KEEP_UNDER_STEP * params.rise) \
-            if params.n_steps else None
-        if below is not None:
-            layout = replace(layout, miter=below.miter)  # the step under the shells, deepened where measured short
+        layout, below, crowded = _fit_steps(layout, params, crowded)
+        crowded = None if crowded is None else crowded[:len(steps.vertices)]  # the vertices every round shares
         lap("layout")
         say(0.5, "building the shells")
         shells = shell_parts(layout, params, tess.n_cells)
         lap("shells")
         say(0.7, "building the skeleton")
         whole = skeleton_part(layout, params)
-        walls = wall_gaps(layout, whole.vertices, whole.faces, params.shell)
+        walls = wall_gaps(layout, whole.vertices, whole.faces, params.shell, params.clearance)
         gap = min(walls.at_surface, walls.at_depth)
         lap("skeleton")
         short = walls.gap < params.clearance
@@ -209,6 +217,31 @@ def _exact_gap(shells: list[Part], skeleton: Part, params: DecomposeParams) -> f
                            f"{lo[2]:.0f}..{hi[2]:.0f}) mm, where the surface bends too sharply for the offsets; "
                            "smooth the model there, use fewer --steps or a thinner --shell")
     return gap
+
+
+def _fit_steps(layout: InlayLayout, params: DecomposeParams, crowded: np.ndarray | None = None
+               ) -> tuple[InlayLayout, BelowGaps | None, np.ndarray | None]:
+    """Fit the steps under the shells: leave them out where they do not fit (``parts.steps_misfit``,
+    ``parts.step_retreat``), deepen the step under the shells until it keeps the clearance
+    (``clearance.gaps_below_shells``) and leave it out too where, for want of room, it cannot.
+    ``crowded``: what an earlier round found of the steps' distance to the shells (reused).
+    Returns the layout (retreat and mitre set), the gaps under the shells (None for the mould
+    variant) and what was found crowded."""
+    if not params.n_steps:
+        return layout, None, None
+    keep = KEEP_UNDER_STEP * params.rise
+    t, c = params.shell, params.clearance
+    fails = steps_misfit(layout, params, keep, crowd=t + FLOOR_SHARE * c, clear=t + c - GAP_TOLERANCE, known=crowded)
+    layout = replace(layout, retreat=step_retreat(layout, params, fails))
+    below = gaps_below_shells(layout, params.shell, params.clearance, keep=keep)
+    layout = replace(layout, miter=below.miter)  # the step under the shells, deepened where measured short
+    short = below.vertex_gap < params.clearance - GAP_TOLERANCE
+    if short.any():
+        layout = replace(layout, retreat=step_retreat(layout, params, fails | short))
+        gone = np.ones(len(layout.vertices), dtype=bool)
+        gone[np.unique(layout.faces[layout.footprint(1) & (layout.cell >= 0)])] = False
+        below = below.without(gone, layout.vertices, params.clearance)
+    return layout, below, fails
 
 
 def _steps_layout(tess: Tessellation, retraction: Retraction, params: DecomposeParams) -> InlayLayout:

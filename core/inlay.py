@@ -42,6 +42,8 @@ class InlayLayout:
     beyond : (m, L) bool, face lies further into its cell than offset ``offsets[l]``
     offsets : (L,) mm, the offsets cut along (a local extra offset may have been added to one)
     to_border : the distance to the border (points (p, 3) mm, their cells (p,)) -> (p,) mm
+    retreat : (m,) bool or None, faces under a shell that the steps leave out (no room below the
+        shell there: ``parts.step_retreat``); None before the shells' edge is cut
     """
 
     vertices: np.ndarray
@@ -57,6 +59,7 @@ class InlayLayout:
     beyond: np.ndarray
     offsets: tuple[float, ...]
     to_border: SegmentDistance
+    retreat: np.ndarray | None = None
 
     def displacement(self, depth: float, gap: float = 0.0) -> np.ndarray:
         """(n, 3) mm: each vertex moved ``depth`` inward plus a mitred ``gap`` (which stays at
@@ -74,6 +77,12 @@ class InlayLayout:
     def within(self, level: int) -> np.ndarray:
         """(m,) bool: faces nearer the border than offset ``level`` (band included); -1: the band only."""
         return self.cell < 0 if level < 0 else ~self.beyond[:, level]
+
+    def footprint(self, level: int) -> np.ndarray:
+        """(m,) bool: the skeleton's footprint at layout level ``level`` (``within``, less the
+        faces the steps retreat from; level -1, the band, never retreats)."""
+        inside = self.within(level)
+        return inside if level < 0 or self.retreat is None else inside & ~self.retreat
 
     def cut(self, offset: float, extra: Callable[[np.ndarray], np.ndarray] | None = None,
             first: bool = False) -> "InlayLayout":

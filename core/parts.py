@@ -136,9 +136,7 @@ def shell_parts(layout: InlayLayout, params: DecomposeParams, n_cells: int) -> l
     rows = np.flatnonzero(layout.beyond[:, 0])
     faces = layout.faces[rows]
     cells = layout.cell[rows]
-    inc = sp.csr_matrix((np.ones(faces.size), (np.repeat(np.arange(len(faces)), 3), faces.ravel())),
-                        shape=(len(faces), len(layout.vertices)))
-    _, piece = connected_components(inc @ inc.T, directed=False)
+    piece = _face_components(faces, len(layout.vertices))
     owner: dict[int, int] = {}
     for k in range(int(piece.max()) + 1 if len(piece) else 0):
         cell = int(np.bincount(cells[piece == k]).argmax())
@@ -179,6 +177,71 @@ def skeleton_depths(layout: InlayLayout, params: DecomposeParams) -> tuple[np.nd
     return depths, share
 
 
+def steps_misfit(layout: InlayLayout, params: DecomposeParams, keep: float, crowd: float, clear: float,
+                 known: np.ndarray | None = None) -> np.ndarray:
+    """(n,) bool: the vertices inside a cell where the steps do not fit.
+
+    A vertex holds the steps when the surface lets it be offset (``layout.limit``) past the
+    shell, its mitred clearance and ``keep`` mm of step, and when its step copies stay clear of
+    all shells' outer surface: the first step's top ``crowd`` mm (more than the shell's
+    thickness; what comes nearer than the clearance there, ``clearance.gaps_below_shells``
+    measures and mends), the skeleton's bottom ``clear`` mm (the thickness and the clearance).
+    Across a convex crease inside one cell the steps under one face would otherwise run into
+    the shell of the other. ``known`` (k,)
+    bool: that last test's answer for the first k vertices, measured before (on a layout
+    whose shells were no smaller: the vertices of a layout keep their numbers when it is cut).
+    """
+    from .solids import TriangleDistance
+
+    t, c = params.shell, params.clearance
+    inside = layout.distance >= 0
+    fails = inside & (layout.limit < t + layout.miter * c + keep)
+    depths, _ = skeleton_depths(layout, params)
+    levels, _ = params.profile()
+    under = np.unique(layout.faces[layout.within(levels[-1]) & (layout.cell >= 0)])
+    check = under[~fails[under]]
+    if known is not None:
+        fails[:len(known)] |= known & inside[:len(known)]
+        check = check[check >= len(known)]
+    shells = TriangleDistance(layout.vertices[layout.faces[layout.beyond[:, 0]]], k=8)
+    for j, near in ((1, crowd), (depths.shape[1] - 1, clear)):
+        fails[check[shells(layout.vertices[check] + layout.directions[check] * depths[check, j][:, None]) < near]] = True
+    return fails
+
+
+def step_retreat(layout: InlayLayout, params: DecomposeParams, fails: np.ndarray) -> np.ndarray:
+    """(m,) bool: the faces under a shell that the steps leave out: every face around a vertex
+    where they do not fit (``fails`` (n,) bool, see :func:`steps_misfit`), and what that leaves
+    pinched (footprints touching at a vertex) or cut off from the band. The shell rests on the
+    steps elsewhere along its rim."""
+    if not params.n_steps:
+        return np.zeros(len(layout.faces), dtype=bool)
+    levels, _ = params.profile()
+    retreat = (layout.cell >= 0) & fails[layout.faces].any(axis=1)
+    band = layout.cell < 0
+    for _ in range(20):  # what the retreat pinches or cuts off goes too (it only grows)
+        more = np.zeros(len(layout.faces), dtype=bool)
+        for level in levels[1:]:
+            region = layout.within(level) & ~retreat
+            edges = boundary_edges(layout.faces[region])
+            pinched = np.bincount(edges.ravel(), minlength=len(layout.vertices)) > 2
+            more |= region & ~band & pinched[layout.faces].any(axis=1)
+            piece = _face_components(layout.faces[region], len(layout.vertices))
+            held = np.unique(piece[band[region]])
+            more[np.flatnonzero(region)[~np.isin(piece, held)]] = True
+        if not more.any():
+            break
+        retreat |= more
+    return retreat
+
+
+def _face_components(faces: np.ndarray, n_vertices: int) -> np.ndarray:
+    """(m,) the connected piece of each face (faces sharing a vertex are connected)."""
+    inc = sp.csr_matrix((np.ones(faces.size), (np.repeat(np.arange(len(faces)), 3), faces.ravel())),
+                        shape=(len(faces), n_vertices))
+    return connected_components(inc @ inc.T, directed=False)[1]
+
+
 MIN_STEP_SCALE = 0.1  # below this share the skeleton is too compressed to print: refuse, saying where
 
 
@@ -190,7 +253,7 @@ def skeleton_part(layout: InlayLayout, params: DecomposeParams) -> Part:
     skeleton is compressed (``skeleton_depths``); too little room is refused, saying where."""
     depths, share = skeleton_depths(layout, params)
     levels, _ = params.profile()
-    regions = [layout.within(level) for level in levels]          # nested footprints, (m,) bool each
+    regions = [layout.footprint(level) for level in levels]          # nested footprints, (m,) bool each
     used = np.unique(layout.faces[regions[-1]])
     worst = used[np.argmin(share[used])]
     if share[worst] < MIN_STEP_SCALE:

@@ -224,33 +224,42 @@ def check_solid(vertices: np.ndarray, faces: np.ndarray) -> SolidCheck:
 
 def triangle_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
     """Distance (mm) from each point p to the triangle (a, b, c): all (..., 3), broadcast
-    together; returns (...). The point's projection on the plane if it falls inside, else the
-    nearest of the three edges."""
-    def dot(u, v):
-        return np.einsum("...i,...i", u, v)
+    together; returns (...).
 
-    n = np.cross(b - a, c - a)
-    nn = np.maximum(dot(n, n), 1e-300)
-    t = dot(p - a, n) / nn
-    q = p - t[..., None] * n
-    inside = (dot(np.cross(b - a, q - a), n) >= 0) & (dot(np.cross(c - b, q - b), n) >= 0) & \
-        (dot(np.cross(a - c, q - c), n) >= 0)
+    The nearest point is found by the Voronoi region of the triangle that p projects into
+    (a vertex, an edge, or the face), from dot products alone: with ab = b - a, ac = c - a,
+    d1..d6 the products of ab and ac with p - a, p - b, p - c, the regions are sign tests and
+    the nearest point is a + v ab + w ac."""
+    def dot(u, w):
+        return np.einsum("...i,...i->...", u, w)
 
-    def to_edge(u, v):
-        uv = v - u
-        s = np.clip(dot(p - u, uv) / np.maximum(dot(uv, uv), 1e-300), 0.0, 1.0)
-        d = p - (u + s[..., None] * uv)
-        return dot(d, d)
-
-    edge = np.sqrt(np.minimum(np.minimum(to_edge(a, b), to_edge(b, c)), to_edge(c, a)))
-    return np.where(inside, np.abs(t) * np.sqrt(nn), edge)
+    ab, ac = b - a, c - a
+    d1, d2 = dot(ab, p - a), dot(ac, p - a)
+    d3, d4 = dot(ab, p - b), dot(ac, p - b)
+    d5, d6 = dot(ab, p - c), dot(ac, p - c)
+    va, vb, vc = d3 * d6 - d5 * d4, d5 * d2 - d1 * d6, d1 * d4 - d3 * d2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        total = va + vb + vc
+        v_face, w_face = vb / total, vc / total
+        t_ab, t_ac = d1 / (d1 - d3), d2 / (d2 - d6)
+        t_bc = (d4 - d3) / ((d4 - d3) + (d5 - d6))
+    regions = [(d1 <= 0) & (d2 <= 0),                        # vertex a
+               (d3 >= 0) & (d4 <= d3),                       # vertex b
+               (d6 >= 0) & (d5 <= d6),                       # vertex c
+               (vc <= 0) & (d1 >= 0) & (d3 <= 0),            # edge ab
+               (vb <= 0) & (d2 >= 0) & (d6 <= 0),            # edge ac
+               (va <= 0) & (d4 >= d3) & (d5 >= d6)]          # edge bc
+    v = np.select(regions, [0.0, 1.0, 0.0, t_ab, 0.0, 1 - t_bc], v_face)
+    w = np.select(regions, [0.0, 0.0, 1.0, 0.0, t_ac, t_bc], w_face)
+    nearest = a + v[..., None] * ab + w[..., None] * ac
+    return np.linalg.norm(p - nearest, axis=-1)
 
 
 class TriangleDistance:
     """Euclidean distance (mm) from points to a triangle set (m, 3, 3): the ``k`` triangles whose
     centres are nearest a point are measured exactly (enough where the triangles are no larger
-    than a few times the distances that matter). ``normals`` (m, 3): the triangles' unit normals
-    (from their winding)."""
+    than a few times the distances that matter; where a cut mesh's slivers crowd the nearest
+    centres, ask for more). ``normals`` (m, 3): the triangles' unit normals (from their winding)."""
 
     def __init__(self, triangles: np.ndarray, k: int = 8) -> None:
         from scipy.spatial import cKDTree
