@@ -46,7 +46,8 @@ def bench_case(ctx: MeshContext, cells: int, backend, log) -> dict:
         return {"cells": cells, "error": str(exc), "seconds": time.perf_counter() - t0}
     total = time.perf_counter() - t0
     return {"cells": cells, "seconds": total, "stages": dec.timings, "parts": len(dec.parts),
-            "gap": dec.side_gap, "volume": sum(p.volume for p in dec.parts)}
+            "gap": dec.side_gap, "min_gap": dec.exact_gap, "volume": sum(p.volume for p in dec.parts),
+            "narrow": len(dec.report()["narrow_steps_mm"]), "left_out": dec.steps_left_out()["area_mm2"]}
 
 
 def _machine() -> str:
@@ -68,19 +69,21 @@ def main(argv: list[str] | None = None) -> int:
              f"{backend.name} [{backend.device}].",
              "Stanford bunny scaled to each size, voxel cells, default parameters (border 4, shell 1, 2 steps of 1 mm, "
              f"inlay 1.5, clearance 0.4 mm). Tessellation not counted. Goal: <= {GOAL_S:g} s for 200 cells at 150 mm.", "",
-             "| size | cells | total s | retraction | layout | shells | skeleton | parts | side gap mm |",
-             "|---|---|---|---|---|---|---|---|---|"]
+             "| size | cells | total s | retraction | layout | shells | skeleton | gap check | parts | side gap mm "
+             "| min gap mm (exact) | cells with narrower steps | steps left out mm^2 |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for size in args.sizes:
         ctx = bunny_context(size)
         for cells in args.cells:
             r = bench_case(ctx, cells, backend, log)
             log(str(r))
             if "error" in r:
-                lines.append(f"| {size:g} | {cells} | refused after {r['seconds']:.1f} s: {r['error']} | | | | | | |")
+                lines.append(f"| {size:g} | {cells} | refused after {r['seconds']:.1f} s: {r['error']} | | | | | | | | | | |")
                 continue
             st = r["stages"]
             lines.append(f"| {size:g} | {cells} | {r['seconds']:.2f} | {st['retraction']:.2f} | {st['layout']:.2f} | "
-                         f"{st['shells']:.2f} | {st['skeleton']:.2f} | {r['parts']} | {r['gap']:.3f} |")
+                         f"{st['shells']:.2f} | {st['skeleton']:.2f} | {st['gap check']:.2f} | {r['parts']} | {r['gap']:.3f} | "
+                         f"{r['min_gap']:.3f} | {r['narrow']} | {r['left_out']:.0f} |")
     text = "\n".join(lines) + "\n"
     print(text)
     if args.write:

@@ -18,7 +18,6 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from .inlay import InlayLayout
-from .isolines import SegmentDistance
 
 SAMPLES = (0.0, 0.25, 0.5, 0.75)  # positions along each rim edge where the gap is measured
 DEPTH_SAMPLES = (0.33, 0.67, 1.0)  # and depths below the surface, as shares of the shell's thickness
@@ -36,17 +35,25 @@ class RimGaps:
     at_depth: float
 
 
-def rim_gaps(layout: InlayLayout, depth: float, gap: float = 0.0) -> RimGaps:
+def rim_gaps(layout: InlayLayout, depth: float, gap: float = 0.0,
+             near: tuple[np.ndarray, float] | None = None) -> RimGaps:
     """Measure the gap between the shells' edge (layout offset 0) and the skeleton's border
     wall: rim points at the surface and down to ``depth`` mm (the shell's bottom) against the
     wall's triangles, from the border at the surface down to its foot (``depth`` plus the
     mitred ``gap`` under the shells). Where the offset directions lean along the border (a
     crease) the wall between its top and its foot is nearer than either. Quick, for the cut is
-    repeated on it; :func:`wall_gaps` measures the finished parts, treads included."""
+    repeated on it; :func:`wall_gaps` measures the finished parts, treads included. ``near``:
+    (sites (s, 3), radius mm): measure only the rim within that radius of the sites (where the
+    last margin moved it; elsewhere the cut is what it was)."""
     from .solids import TriangleDistance
 
     rim = layout.rim_edges(0)
     border = layout.border_edges()
+    if near is not None and len(rim):
+        sites, radius = cKDTree(near[0]), near[1]
+        rim = rim[np.isfinite(sites.query(layout.vertices[rim[:, 0]], distance_upper_bound=radius)[0])]
+        border = border[np.isfinite(sites.query(layout.vertices[border[:, 0]],
+                                                distance_upper_bound=radius + 2 * (depth + gap))[0])]
     if len(rim) == 0 or len(border) == 0:
         return RimGaps(np.zeros((0, 3)), np.zeros(0), np.inf, np.inf)
     top, foot = layout.vertices, layout.vertices + layout.displacement(depth, gap)
@@ -116,9 +123,10 @@ def cut_shells_with_clearance(steps: InlayLayout, clearance: float, depth: float
         short = gaps.gap < clearance + TARGET_SLACK
         if not short.any():
             break
-        margin.add(gaps.points[short], clearance + 2 * TARGET_SLACK - gaps.gap[short])
+        sites = gaps.points[short]
+        margin.add(sites, clearance + 2 * TARGET_SLACK - gaps.gap[short])
         layout = steps.cut(start, margin, first=True)
-        gaps = rim_gaps(layout, depth, clearance)
+        gaps = rim_gaps(layout, depth, clearance, near=(sites, 1.5 * margin.radius))
     return layout, gaps, margin
 
 
@@ -166,7 +174,7 @@ class BelowGaps:
 
 
 def gaps_below_shells(layout: InlayLayout, shell: float, clearance: float, keep: float = 0.0,
-                      rounds: int = GAP_ROUNDS) -> BelowGaps:
+                      rounds: int = GAP_ROUNDS, start: np.ndarray | None = None) -> BelowGaps:
     """Deepen the first step under the shells until it is ``clearance`` (mm) below the shells'
     bottom everywhere, measured, not estimated.
 
@@ -178,11 +186,16 @@ def gaps_below_shells(layout: InlayLayout, shell: float, clearance: float, keep:
     a little, so the step stays smooth), up to MAX_GAP_MITER, for ``rounds`` rounds. Nowhere does
     it grow past the room the surface leaves (``layout.limit``) less ``keep`` mm of skeleton under
     the step: there the gap stays short and is reported (``gap``, ``point``), not refused.
+    ``start`` (k,): mitres found before for the first k vertices (an earlier cut of the same
+    steps: its vertices keep their numbers), to start from.
     """
     from .solids import TriangleDistance, _averaging
 
     miter = np.asarray(layout.miter, dtype=np.float64).copy()
     room = np.maximum(miter, (np.asarray(layout.limit) - shell - keep) / max(clearance, 1e-9))  # (n,) the most it may grow
+    if start is not None:
+        k = min(len(start), len(miter))
+        miter[:k] = np.minimum(np.maximum(miter[:k], start[:k]), room[:k])
     # the step's top under the shells and between them and the skeleton's wall
     under = layout.footprint(1) & (layout.cell >= 0) if layout.beyond.shape[1] > 1 else np.zeros(len(layout.faces), bool)
     if not under.any() or clearance <= 0:
@@ -208,7 +221,9 @@ def gaps_below_shells(layout: InlayLayout, shell: float, clearance: float, keep:
         grow = np.maximum(grow, spread @ grow)  # the neighbours move a little too
         before = miter
         miter = np.minimum(np.minimum(miter * grow, MAX_GAP_MITER), room)
-        changed = miter != before
+        changed = miter > before + 1e-9  # (the averaging's rounding moves every vertex by 1e-16)
+        if not changed.any():  # what is still short is capped by the room: measured already
+            break
         check = changed[moving] | (spread @ changed.astype(float) > 0)[moving]
     worst = int(np.argmin(gap))
     vertex_gap = np.full(len(miter), np.inf)

@@ -23,6 +23,7 @@ from .tessellation import Tessellation
 
 Progress = Callable[[float, str], None]
 MIN_OPENING = 1.0  # mm: the opening left in a cell's skeleton under its shell, at the deepest step
+MIN_UNDER_SHELL = 0.25  # mm: how far the first step must reach under the shell's edge in a small cell
 GAP_TOLERANCE = 0.01  # mm below the clearance that a measured gap may stay before the shells are refused
 FINAL_ROUNDS = 1  # rounds of moving the shells' edge after measuring it against the finished skeleton
 KEEP_UNDER_STEP = 0.5  # share of a step's rise the skeleton keeps under the step below a shell, where room is short
@@ -52,6 +53,7 @@ class Decomposition:
     below_point: np.ndarray | None = None
     side_point: np.ndarray | None = None
     exact_gap: float = float("inf")  # mm, manifold3d's min gap between shells and skeleton (up to the clearance)
+    inlays: np.ndarray | None = None  # (cells,) mm, each cell's step inlay (narrower in small cells)
 
     @property
     def parts(self) -> list[Part]:
@@ -99,6 +101,8 @@ class Decomposition:
             "gap_below_at_mm": None if self.below_point is None else [float(x) for x in self.below_point],
             "border_width_mm": {"min": float(self.retraction.width.min()), "max": float(self.retraction.width.max())},
             "steps_left_out": self.steps_left_out(),
+            "narrow_steps_mm": {str(c): float(w) for c, w in enumerate(self.inlays if self.inlays is not None else [])
+                                if w < self.params.inlay - 1e-9},
             "parts": [part_entry(p) for p in self.parts],
             "timings_s": dict(self.timings),
         }
@@ -116,8 +120,10 @@ def check_room(tess: Tessellation, params: DecomposeParams, per_cell_border: dic
     """Refuse, before any work, borders and steps that leave a cell no shell or no opening.
 
     A cell's depth is the largest distance from its border to a point inside it; it must hold half
-    the border, the skeleton's reach under the shell (steps x inlay, or the clearance) and an
-    opening of MIN_OPENING mm.
+    the border, the skeleton's reach under the shell and an opening of MIN_OPENING mm. The reach
+    may be less than steps x inlay: a cell too small for the full inlay gets narrower steps, down
+    to ones that reach MIN_UNDER_SHELL mm under the shell's edge (``_steps_layout``, on the
+    retracted border); a cell smaller than that is refused.
     """
     widths = np.full(tess.n_cells, params.border)
     for c, w in (per_cell_border or {}).items():
@@ -127,15 +133,17 @@ def check_room(tess: Tessellation, params: DecomposeParams, per_cell_border: dic
             raise ParameterError(f"border of cell {c} must be > 0 mm, got {w}")
         widths[int(c)] = float(w)
     depth = cell_depth(tess, border_distance(tess))
-    need = widths / 2 + max(params.reach, params.clearance) + MIN_OPENING
+    narrowest = params.offsets()[0] + MIN_UNDER_SHELL if params.n_steps else 0.0
+    reach = max(narrowest * params.n_steps, params.clearance)
+    need = widths / 2 + reach + MIN_OPENING
     short = np.flatnonzero(depth < need)
     if len(short):
         c = int(short[np.argmin(depth[short] - need[short])])
         raise ParameterError(
             f"cell {c} is too small for these parameters: its centre is {depth[c]:.2f} mm from its border, but half "
-            f"the border ({widths[c] / 2:g} mm), the skeleton's reach under the shell ({max(params.reach, params.clearance):g} "
-            f"mm = steps x inlay) and a {MIN_OPENING:g} mm opening need {need[c]:.2f} mm; use fewer cells, a narrower "
-            "--border, fewer --steps or a smaller --inlay")
+            f"the border ({widths[c] / 2:g} mm), the skeleton's reach under the shell (at least {reach:.2f} mm: "
+            f"{params.n_steps} steps reaching {MIN_UNDER_SHELL:g} mm under the shell's edge) and a {MIN_OPENING:g} mm "
+            f"opening need {need[c]:.2f} mm; use fewer cells, a narrower --border or fewer --steps")
 
 
 def decompose(tess: Tessellation, params: DecomposeParams | None = None, backend=None,
@@ -162,12 +170,14 @@ def decompose(tess: Tessellation, params: DecomposeParams | None = None, backend
     retraction = retract(tess, backend, params.border, per_cell_border)
     lap("retraction")
     say(0.35, "cutting the inlay layout")
-    steps = _steps_layout(tess, retraction, params)
-    margin, crowded = None, None
+    steps, inlays = _steps_layout(tess, retraction, params)
+    margin, crowded, miter = None, None, None
     for final in range(FINAL_ROUNDS + 1):
-        layout, offset, gap, margin = _layout_with_clearance(steps, params, margin)
-        layout, below, crowded = _fit_steps(layout, params, crowded)
-        crowded = None if crowded is None else crowded[:len(steps.vertices)]  # the vertices every round shares
+        layout, offset, gap, margin = _layout_with_clearance(steps, params, inlays, margin)
+        layout, below, crowded = _fit_steps(layout, params, crowded, miter)
+        shared = len(steps.vertices)  # the vertices every round's cut keeps (with their numbers)
+        crowded = None if crowded is None else crowded[:shared]
+        miter = None if below is None else below.miter[:shared]
         lap("layout")
         say(0.5, "building the shells")
         shells = shell_parts(layout, params, tess.n_cells)
@@ -192,7 +202,7 @@ def decompose(tess: Tessellation, params: DecomposeParams | None = None, backend
     return Decomposition(tess, params, retraction, layout, shells, skeleton, offset, gap, timings,
                          below_gap=below.gap if below is not None else float(params.clearance),
                          below_point=below.point if below is not None else None, side_point=side_point,
-                         exact_gap=exact)
+                         exact_gap=exact, inlays=inlays)
 
 
 def _exact_gap(shells: list[Part], skeleton: Part, params: DecomposeParams) -> float:
@@ -219,12 +229,13 @@ def _exact_gap(shells: list[Part], skeleton: Part, params: DecomposeParams) -> f
     return gap
 
 
-def _fit_steps(layout: InlayLayout, params: DecomposeParams, crowded: np.ndarray | None = None
-               ) -> tuple[InlayLayout, BelowGaps | None, np.ndarray | None]:
+def _fit_steps(layout: InlayLayout, params: DecomposeParams, crowded: np.ndarray | None = None,
+               miter: np.ndarray | None = None) -> tuple[InlayLayout, BelowGaps | None, np.ndarray | None]:
     """Fit the steps under the shells: leave them out where they do not fit (``parts.steps_misfit``,
     ``parts.step_retreat``), deepen the step under the shells until it keeps the clearance
     (``clearance.gaps_below_shells``) and leave it out too where, for want of room, it cannot.
-    ``crowded``: what an earlier round found of the steps' distance to the shells (reused).
+    ``crowded``, ``miter``: what an earlier round found of the steps' distance to the shells and
+    of the mitres under them (reused).
     Returns the layout (retreat and mitre set), the gaps under the shells (None for the mould
     variant) and what was found crowded."""
     if not params.n_steps:
@@ -233,7 +244,7 @@ def _fit_steps(layout: InlayLayout, params: DecomposeParams, crowded: np.ndarray
     t, c = params.shell, params.clearance
     fails = steps_misfit(layout, params, keep, crowd=t + FLOOR_SHARE * c, clear=t + c - GAP_TOLERANCE, known=crowded)
     layout = replace(layout, retreat=step_retreat(layout, params, fails))
-    below = gaps_below_shells(layout, params.shell, params.clearance, keep=keep)
+    below = gaps_below_shells(layout, params.shell, params.clearance, keep=keep, start=miter)
     layout = replace(layout, miter=below.miter)  # the step under the shells, deepened where measured short
     short = below.vertex_gap < params.clearance - GAP_TOLERANCE
     if short.any():
@@ -244,19 +255,37 @@ def _fit_steps(layout: InlayLayout, params: DecomposeParams, crowded: np.ndarray
     return layout, below, fails
 
 
-def _steps_layout(tess: Tessellation, retraction: Retraction, params: DecomposeParams) -> InlayLayout:
+def _steps_layout(tess: Tessellation, retraction: Retraction, params: DecomposeParams
+                  ) -> tuple[InlayLayout, np.ndarray]:
     """The growth mesh cut at the retracted border and the steps' offsets, its offset directions
-    aligned to the border and lengthened to the true shell depth."""
+    aligned to the border and lengthened to the true shell depth; and each cell's step inlay
+    (cells,) mm: the full one, or what the retracted cell leaves (its depth from the border less
+    MIN_OPENING, shared by the steps), refused below MIN_UNDER_SHELL under the shell's edge."""
     ctx = tess.context
     surface = SurfaceOffsets.of(ctx.vertices, ctx.faces, smoothing=2 * params.depth, depth=params.depth,
                                 apart=params.clearance + 0.05)
     start = params.offsets()[0]
-    return inlay_layout(tess, retraction, params.offsets()[1:], surface).aligned_to_border(
-        reach=max(params.reach, start + params.clearance), blend=2 * params.depth).at_true_depth(params.shell)
+    layout = inlay_layout(tess, retraction, (), surface)
+    inlays = np.full(tess.n_cells, float(params.inlay))
+    if params.n_steps:
+        depth = np.zeros(tess.n_cells)
+        np.maximum.at(depth, layout.vertex_cell, layout.distance)
+        inlays = np.minimum(inlays, (depth - MIN_OPENING) / params.n_steps)
+        c = int(np.argmin(inlays))
+        if inlays[c] < start + MIN_UNDER_SHELL:
+            raise ParameterError(f"cell {c} is too small for these parameters: its centre is {depth[c]:.2f} mm from the "
+                                 f"skeleton's border, too little for {params.n_steps} steps reaching {MIN_UNDER_SHELL:g} mm "
+                                 f"under the shell's edge and a {MIN_OPENING:g} mm opening; use fewer cells, a narrower "
+                                 "--border or fewer --steps")
+        for k in range(1, params.n_steps + 1):
+            layout = layout.cut(k * params.inlay, scale=inlays / params.inlay)
+    layout = layout.aligned_to_border(reach=max(params.reach, start + params.clearance),
+                                      blend=2 * params.depth).at_true_depth(params.shell)
+    return layout, inlays
 
 
-def _layout_with_clearance(steps: InlayLayout, params: DecomposeParams, margin: LocalMargin | None = None
-                           ) -> tuple[InlayLayout, float, float, LocalMargin]:
+def _layout_with_clearance(steps: InlayLayout, params: DecomposeParams, inlays: np.ndarray,
+                           margin: LocalMargin | None = None) -> tuple[InlayLayout, float, float, LocalMargin]:
     """Cut the shells' edge into the steps' layout with its clearance (``core.clearance``),
     starting from ``margin``. Returns the layout (shells' column first), the largest shell
     offset used (mm), the smallest gap measured between shells and skeleton wall (mm) and the
@@ -265,11 +294,17 @@ def _layout_with_clearance(steps: InlayLayout, params: DecomposeParams, margin: 
     layout, gaps, margin = cut_shells_with_clearance(steps, params.clearance, params.shell, start, margin=margin)
     gap = min(gaps.at_surface, gaps.at_depth)
     _refuse_short(gaps, params, floor=FLOOR_SHARE * params.clearance)  # the finished parts are measured again
-    rim = layout.rim_edges(0)
-    widest = start + float(margin(layout.vertices[np.unique(rim)]).max()) if len(rim) else start
-    if params.n_steps and widest >= params.inlay:
-        raise ParameterError(f"the shells' edge needs {widest:.2f} mm from the skeleton's border to keep the clearance "
-                             f"somewhere, more than --inlay {params.inlay:g} mm; use a larger --inlay")
+    rim = np.unique(layout.rim_edges(0))
+    edge = start + margin(layout.vertices[rim]) if len(rim) else np.zeros(0)   # the shells' edge, mm from the border
+    widest = float(edge.max()) if len(rim) else start
+    if params.n_steps and len(rim):
+        over = edge - params.n_steps * inlays[layout.vertex_cell[rim]]   # past the deepest step: nothing holds it
+        if over.max() >= 0:
+            v = rim[int(np.argmax(over))]
+            raise ParameterError(f"the shells' edge needs {edge[int(np.argmax(over))]:.2f} mm from the skeleton's border to "
+                                 f"keep the clearance in cell {layout.vertex_cell[v]}, as far as its steps reach "
+                                 f"({params.n_steps * inlays[layout.vertex_cell[v]]:.2f} mm): nothing would hold the shell "
+                                 "there; use a larger --inlay or fewer cells")
     return layout, widest, gap, margin
 
 

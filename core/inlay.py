@@ -85,18 +85,21 @@ class InlayLayout:
         return inside if level < 0 or self.retreat is None else inside & ~self.retreat
 
     def cut(self, offset: float, extra: Callable[[np.ndarray], np.ndarray] | None = None,
-            first: bool = False) -> "InlayLayout":
+            first: bool = False, scale: np.ndarray | None = None) -> "InlayLayout":
         """This layout cut once more, at ``offset`` mm from the border plus ``extra(points (p, 3))``
-        mm where given (a local margin, >= 0, smooth); its column goes last (or first)."""
+        mm where given (a local margin, >= 0, smooth); its column goes last (or first). ``scale``
+        (cells,) > 0: each cell's factor on ``offset`` (narrower steps in small cells)."""
         if not offset > 0:
             raise TesseraError(f"inlay offsets must be > 0 mm, got {offset}")
         more = extra or (lambda p: np.zeros(len(p)))
         vcell, dist = self.vertex_cell, self.distance
+        per_cell = np.ones(int(vcell.max(initial=0)) + 1) if scale is None else np.asarray(scale, dtype=np.float64)
 
         def exact(points: np.ndarray, edges: np.ndarray) -> np.ndarray:
-            return self.to_border(points, vcell[edges[:, 0]]) - more(points)
+            cells = vcell[edges[:, 0]]
+            return self.to_border(points, cells) / per_cell[cells] - more(points)
 
-        values = np.where(dist < 0, -1.0, dist - more(self.vertices))
+        values = np.where(dist < 0, -1.0, dist / per_cell[vcell] - more(self.vertices))
         s = split_by_level(self.vertices, self.faces, values, offset, exact=exact)
         a, b = s.parents[:, 0], s.parents[:, 1]
         new_cell = vcell[np.where(dist[a] >= dist[b], a, b)]
@@ -180,9 +183,10 @@ class SurfaceOffsets:
 
 
 def inlay_layout(tess: Tessellation, retraction: Retraction, offsets: Sequence[float] = (),
-                 surface: SurfaceOffsets | None = None) -> InlayLayout:
+                 surface: SurfaceOffsets | None = None, scale: np.ndarray | None = None) -> InlayLayout:
     """Cut the growth mesh along the retracted border and along its offsets (mm, each > 0);
-    ``surface``: its offset data (default: unsmoothed normals, limits for 1 mm)."""
+    ``surface``: its offset data (default: unsmoothed normals, limits for 1 mm); ``scale``
+    (cells,): each cell's factor on the offsets (``InlayLayout.cut``)."""
     ctx = tess.context
     verts, faces = ctx.vertices, ctx.faces
     base = retraction.state.base
@@ -210,7 +214,7 @@ def inlay_layout(tess: Tessellation, retraction: Retraction, offsets: Sequence[f
                          _edge_min(surface.limit, split.parents), vcell, fcell,
                          np.zeros((len(split.faces), 0), dtype=bool), (), to_border)
     for offset in offsets:
-        layout = layout.cut(float(offset))
+        layout = layout.cut(float(offset), scale=scale)
     return layout
 
 

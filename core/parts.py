@@ -172,6 +172,10 @@ def skeleton_depths(layout: InlayLayout, params: DecomposeParams) -> tuple[np.nd
     deepest = full[:, -1]
     band = layout.distance < 0  # the border itself (distance 0) carries the inlay wall: never above the clearance
     pivot = np.where(band, 0.0, params.shell + layout.miter * params.clearance if params.n_steps else 0.0)
+    # ... unless the surface leaves no room for the wall's mitred foot: it rises into what there is
+    # (no shell lies above the border; the gaps to the shells' edge are measured on the parts)
+    wall = layout.distance == 0
+    pivot[wall] = np.minimum(pivot[wall], WALL_ROOM * layout.limit[wall])
     share = np.clip((layout.limit - pivot) / np.maximum(deepest - pivot, 1e-9), 0.0, 1.0)
     depths = np.where(full > pivot[:, None], pivot[:, None] + (full - pivot[:, None]) * share[:, None], full)
     return depths, share
@@ -242,6 +246,7 @@ def _face_components(faces: np.ndarray, n_vertices: int) -> np.ndarray:
     return connected_components(inc @ inc.T, directed=False)[1]
 
 
+WALL_ROOM = 0.95  # share of the room at the border that the inlay wall's foot may take
 MIN_STEP_SCALE = 0.1  # below this share the skeleton is too compressed to print: refuse, saying where
 
 
@@ -255,8 +260,12 @@ def skeleton_part(layout: InlayLayout, params: DecomposeParams) -> Part:
     levels, _ = params.profile()
     regions = [layout.footprint(level) for level in levels]          # nested footprints, (m,) bool each
     used = np.unique(layout.faces[regions[-1]])
-    worst = used[np.argmin(share[used])]
-    if share[worst] < MIN_STEP_SCALE:
+    # the border carries the inlay wall down to the first step: it needs room for the wall only
+    # (where the steps retreated beside it, its steps thin out to nothing); elsewhere each vertex
+    # keeps MIN_STEP_SCALE of the steps
+    need = np.where(layout.distance[used] == 0, 1e-3, MIN_STEP_SCALE)
+    worst = used[np.argmin(share[used] - need)]
+    if share[worst] < need[np.searchsorted(used, worst)]:
         x, y, z = layout.vertices[worst]
         raise TesseraError(f"the skeleton: the surface at ({x:.1f}, {y:.1f}, {z:.1f}) mm is too curved or too thin "
                            f"for {params.depth:g} mm deep steps (room for {layout.limit[worst]:.2f} mm); use fewer "

@@ -288,10 +288,14 @@ class TriangleDistance:
             centre = np.where(facing(np.einsum("pkj,pj->pk", self.normals[idx], unit)), centre, np.inf)
         # a triangle whose bounding sphere lies beyond another triangle's farthest point cannot be nearest
         keep = np.isfinite(centre) & (centre - r <= (centre + r).min(axis=1, keepdims=True))
-        rows, cols = np.nonzero(keep)
-        t = self.tri[idx[rows, cols]]                                        # (kept, 3, 3)
+        rows, cols = np.nonzero(keep)                                        # rows ascending
         out = np.full(len(points), np.inf)
-        np.minimum.at(out, rows, triangle_distance(points[rows], t[:, 0], t[:, 1], t[:, 2]))
+        if len(rows) == 0:
+            return out
+        t = self.tri[idx[rows, cols]]                                        # (kept, 3, 3)
+        d = triangle_distance(points[rows], t[:, 0], t[:, 1], t[:, 2])
+        starts = np.flatnonzero(np.r_[True, rows[1:] != rows[:-1]])
+        out[rows[starts]] = np.minimum.reduceat(d, starts)
         return out
 
 

@@ -50,6 +50,6 @@ def test_bad_parameters_fail_before_work(tmp_path):
 
 
 def test_a_model_too_curved_for_the_skeleton_is_refused_with_the_place(tmp_path):
-    code, _, stderr = run_cli(["-q", "decompose", "default", "--size", "30", "--cells", "8", "--backend", "numpy",
-                               "-o", str(tmp_path / "y")])
+    code, _, stderr = run_cli(["-q", "decompose", "default", "--size", "30", "--cells", "8", "--shell", "3",
+                               "--backend", "numpy", "-o", str(tmp_path / "y")])
     assert code == 2 and "mm" in stderr, stderr

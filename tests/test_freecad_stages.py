@@ -2,7 +2,7 @@
 make_connectors, make_labels, make_build), headless.
 
 One script (this venv's Python with ``import_freecad()``) grows 8 cells on a shared model (the
-Stanford bunny scaled to 300 mm), decomposes, runs the four stages and, for comparison, the
+rocker arm scaled to 200 mm: half the bunny's triangles, for the suite's time), decomposes, runs the four stages and, for comparison, the
 one-object Fabrication with the same parameters; then changes one stage's parameter at a time and records which stages ran again;
 saves. A second process reopens the document: nothing runs, the Build exports the same parts.
 Last, ``api.remove`` of the Cuts removes every stage after it and everything they generated.
@@ -22,7 +22,7 @@ from test_freecad_tessellation import _env, _result
 from freecad_workbench.freecad_import import find_freecad_lib
 
 BUILD_VOLUME = (380.0, 284.0, 380.0)  # HP 5200
-SIZE = 300.0  # mm: the bunny's largest extent
+SIZE = 200.0  # mm: the model's largest extent
 
 COMMON = r"""
 import json, os, sys, traceback
@@ -51,7 +51,7 @@ try:
     mesh = load_mesh(MODEL)
     v = mesh.vertices - mesh.vertices.min(axis=0)
     doc = App.newDocument("Stages")
-    source = doc.addObject("Mesh::Feature", "Bunny")
+    source = doc.addObject("Mesh::Feature", "Model")
     source.Mesh = freecad_mesh(v * (SIZE / float(v.max(axis=0).max())), mesh.faces)
     tess = api.make_tessellation(doc, source, cells=8, placement="voxel", backend="auto")
     dec = api.make_decomposition(tess)
@@ -155,7 +155,7 @@ def chain(tmp_path_factory):
         pytest.skip("FreeCAD's Python modules are not installed (Debian: apt-get install freecad-python3)")
     for module in ("manifold3d", "cadquery", "pyamg"):
         pytest.importorskip(module, reason=f"fabrication needs {module}")
-    model = shared_model_path("stanford-bunny")
+    model = shared_model_path("rocker-arm")
     work = tmp_path_factory.mktemp("fc_stages")
     (work / "home").mkdir()
     env = _env(work / "home", TESSERA_ROOT=str(ROOT))

@@ -240,17 +240,17 @@ def test_running_again_replaces_the_part_layers_and_keeps_the_transform():
 
 
 def test_decompose_a_shared_model_scaled_by_a_native_filter():
-    """The Stanford bunny (a shared test model) scaled to 300 mm by MeshLab's own transform
-    filter, then tessellated and decomposed: one layer per part, each a closed two-manifold, and
-    the exact gap between shells and skeleton reported."""
+    """The rocker arm (a shared test model) scaled to 150 mm by MeshLab's own transform filter,
+    then tessellated and decomposed: one layer per part, each a closed two-manifold, and the
+    exact gap between shells and skeleton reported."""
     from conftest import shared_model_path
 
     ms = pymeshlab.MeshSet()
-    ms.load_new_mesh(str(shared_model_path("stanford-bunny")))
+    ms.load_new_mesh(str(shared_model_path("rocker-arm")))
     box = ms.current_mesh().bounding_box()
-    ms.apply_filter("compute_matrix_from_scaling_or_normalization", axisx=300.0 / box.dim_x() if box.dim_x() >= max(
-        box.dim_y(), box.dim_z()) else 300.0 / max(box.dim_y(), box.dim_z()), uniformflag=True)
-    tf.tessellate(ms, cells=40, placement="voxel", seed=0)  # 30 cells: a shell touches the skeleton (refused)
+    ms.apply_filter("compute_matrix_from_scaling_or_normalization", axisx=150.0 / box.dim_x() if box.dim_x() >= max(
+        box.dim_y(), box.dim_z()) else 150.0 / max(box.dim_y(), box.dim_z()), uniformflag=True)
+    tf.tessellate(ms, cells=30, placement="voxel", seed=0)
     report = decompose(ms)
     layers = part_layers(ms)
     assert len(layers) == len(report["parts"]) == report["cells"] + len([p for p in report["parts"] if p["cell"] < 0])

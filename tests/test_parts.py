@@ -113,10 +113,37 @@ def test_bad_parameters_are_refused_before_any_work(tess, monkeypatch):
     monkeypatch.setattr(module, "retract", lambda *a, **k: pytest.fail("retraction ran before the check"))
     with pytest.raises(ParameterError, match="too small"):
         decompose(tess, DecomposeParams(border=30.0), backend("numpy"))
-    with pytest.raises(ParameterError, match="steps"):
-        decompose(tess, DecomposeParams(steps=8, inlay=3.0), backend("numpy"))
+    # room for the border and an opening, not for ten steps reaching under the shells
+    from core.reversal import border_distance, cell_depth
+
+    border = 2 * (float(cell_depth(tess, border_distance(tess)).min()) - 1.0 - 0.4 - 1.0)
+    with pytest.raises(ParameterError, match="fewer --steps"):
+        decompose(tess, DecomposeParams(border=border, steps=10), backend("numpy"))
     with pytest.raises(ParameterError, match="unknown cell"):
         check_room(tess, PARAMS, {99: 5.0})
+
+
+def test_small_cells_get_narrower_steps(tess):
+    """Cells too small for the steps' full inlay (here 9 mm, two steps) get steps that share
+    what room there is: each cell's inlay is (its depth from the retracted border - 1 mm
+    opening) / steps, its deepest step ends there, and the parts are sound."""
+    params = DecomposeParams(inlay=9.0)
+    d = decompose(tess, params, backend("numpy"))
+    narrow = d.report()["narrow_steps_mm"]
+    lay = d.layout
+    depth = np.array([lay.distance[lay.vertex_cell == c].max() for c in range(tess.n_cells)])
+    expected = np.minimum(params.inlay, (depth - 1.0) / params.steps)
+    small = np.flatnonzero(expected < params.inlay)
+    assert len(small) >= tess.n_cells // 2 and sorted(int(c) for c in narrow) == small.tolist()
+    assert np.allclose([narrow[str(c)] for c in small], expected[small])
+    for c in range(tess.n_cells):
+        step = lay.faces[lay.footprint(2) & (lay.cell == c)]
+        reach = lay.distance[step].max()
+        assert abs(reach - 2 * expected[c]) <= 0.05, (c, reach, expected[c])  # within the cut's regula falsi
+    skeleton = _manifold(d.skeleton[0])
+    assert skeleton.status() == m3d.Error.NoError
+    for p in d.shells:
+        assert skeleton.min_gap(_manifold(p), 1.0) >= params.clearance - 0.01, p.name
 
 
 def test_too_curved_surfaces_are_reported_with_their_place(tess):
