@@ -296,6 +296,15 @@ def cmd_decompose(args) -> int:
             place = f" at ({at[0]:.1f}, {at[1]:.1f}, {at[2]:.1f}) mm" if at else ""
             log.warning("the gap %s some shells is %.2f mm, not %g mm%s: the surface bends there more sharply than "
                         "the inlay can follow (see report.json)", where, gap, params.clearance, place)
+    left = report["steps_left_out"]
+    if left["cells"]:
+        log.warning("no room for the steps under parts of %d shell(s) (cells %s; %.0f mm^2 of surface): they rest on "
+                    "the steps along the rest of their rim (see steps_left_out in report.json)", len(left["cells"]),
+                    ", ".join(map(str, left["cells"][:8])) + (", ..." if len(left["cells"]) > 8 else ""),
+                    left["area_mm2"])
+    if report["narrow_steps_mm"]:
+        log.warning("%d cell(s) too small for --inlay %g mm got narrower steps (see narrow_steps_mm in report.json)",
+                    len(report["narrow_steps_mm"]), params.inlay)
     if args.json:
         print(json.dumps(report))
     else:

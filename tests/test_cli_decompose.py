@@ -1,8 +1,8 @@
 """`tessera decompose`: parts on disk, closed and manifold, with a report; bad input refused early."""
 
 import json
+import logging
 
-import numpy as np
 import pytest
 import trimesh
 
@@ -14,14 +14,29 @@ pytest.importorskip("manifold3d", reason="decomposition needs manifold3d (pip in
 @pytest.fixture(scope="module")
 def result(tmp_path_factory):
     out = tmp_path_factory.mktemp("decompose")
+    warnings = _Records()
+    logging.getLogger("tessera").addHandler(warnings)  # (basicConfig's handler keeps the first stderr it saw)
+    # an inlay of 11 mm (two steps) is more than most cells hold: they get narrower steps
     code, stdout, stderr = run_cli(["-q", "decompose", "default", "--cells", "16", "--placement", "voxel",
-                                    "--backend", "numpy", "-o", str(out), "--json", "--png"])
+                                    "--inlay", "11", "--backend", "numpy", "-o", str(out), "--json", "--png"])
+    logging.getLogger("tessera").removeHandler(warnings)
     assert code == 0, stderr
-    return out, json.loads(stdout)
+    return out, json.loads(stdout), "\n".join(warnings.lines)
+
+
+class _Records(logging.Handler):
+    """The messages logged while it is attached."""
+
+    def __init__(self) -> None:
+        super().__init__(logging.WARNING)
+        self.lines: list[str] = []
+
+    def emit(self, record: logging.LogRecord) -> None:
+        self.lines.append(record.getMessage())
 
 
 def test_writes_every_part_as_a_closed_solid(result):
-    out, report = result
+    out, report, _ = result
     shells = sorted((out / "shells").glob("shell_*.stl"))
     assert len(shells) == report["cells"] == 16
     assert (out / "skeleton.stl").exists() and (out / "preview.png").exists()
@@ -33,13 +48,22 @@ def test_writes_every_part_as_a_closed_solid(result):
 
 
 def test_report_holds_parameters_volumes_and_the_skin_comparison(result):
-    out, report = result
+    out, report, _ = result
     on_disk = json.loads((out / "report.json").read_text())
     assert on_disk["volumes_mm3"] == report["volumes_mm3"]
     assert report["parameters"]["clearance"] == 0.4 and report["parameters"]["steps"] == 2
     v = report["volumes_mm3"]
     assert v["saved"] == pytest.approx(v["solid_skin"] - v["total"])
     assert set(report["timings_s"]) >= {"retraction", "layout", "shells", "skeleton"}
+
+
+def test_cells_too_small_for_the_inlay_get_narrower_steps_and_a_warning(result):
+    _, report, warnings = result
+    narrow = report["narrow_steps_mm"]
+    assert 0 < len(narrow) < report["cells"] and all(0.6 < w < 11.0 for w in narrow.values()), narrow
+    assert f"{len(narrow)} cell(s) too small for --inlay 11 mm got narrower steps" in warnings, warnings
+    left = report["steps_left_out"]
+    assert ("no room for the steps" in warnings) == bool(left["cells"]), (left, warnings)
 
 
 def test_bad_parameters_fail_before_work(tmp_path):
