@@ -131,11 +131,11 @@ def cut_shells_with_clearance(steps: InlayLayout, clearance: float, depth: float
 
 
 def wall_gaps(layout: InlayLayout, skeleton_vertices: np.ndarray, skeleton_faces: np.ndarray,
-              depth: float, clearance: float) -> RimGaps:
+              depth: float) -> RimGaps:
     """The gap between each shell's side wall and the skeleton as built (its triangles): points
     along the shell's rim, at the surface and at DEPTH_SAMPLES of the shell's ``depth`` (mm). The
     skeleton's steps are only final once the gap under the shells is set, which moves the wall's
-    lower end; this measures what the parts are, exactly up to twice the ``clearance`` (mm)."""
+    lower end; this measures what the parts are."""
     from .solids import TriangleDistance
 
     rim = layout.rim_edges(0)

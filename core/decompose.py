@@ -184,7 +184,7 @@ def decompose(tess: Tessellation, params: DecomposeParams | None = None, backend
         lap("shells")
         say(0.7, "building the skeleton")
         whole = skeleton_part(layout, params)
-        walls = wall_gaps(layout, whole.vertices, whole.faces, params.shell, params.clearance)
+        walls = wall_gaps(layout, whole.vertices, whole.faces, params.shell)
         gap = min(walls.at_surface, walls.at_depth)
         lap("skeleton")
         short = walls.gap < params.clearance
