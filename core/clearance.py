@@ -45,7 +45,7 @@ def rim_gaps(layout: InlayLayout, depth: float, gap: float = 0.0,
     repeated on it; :func:`wall_gaps` measures the finished parts, treads included. ``near``:
     (sites (s, 3), radius mm): measure only the rim within that radius of the sites (where the
     last margin moved it; elsewhere the cut is what it was)."""
-    from .solids import TriangleDistance
+    from .distance import TriangleDistance
 
     rim = layout.rim_edges(0)
     border = layout.border_edges()
@@ -97,7 +97,7 @@ class LocalMargin:
         out = np.zeros(len(points))
         for tree, heights in self.rounds:
             k = min(16, len(heights))
-            dist, idx = tree.query(points, k=k, distance_upper_bound=self.radius)
+            dist, idx = tree.query(points, k=k, distance_upper_bound=self.radius, workers=-1)
             dist, idx = np.asarray(dist).reshape(len(points), k), np.asarray(idx).reshape(len(points), k)
             hit = np.isfinite(dist)
             bump = np.where(hit, heights[np.minimum(idx, len(heights) - 1)] * (1 - dist / self.radius), 0.0)
@@ -136,7 +136,7 @@ def wall_gaps(layout: InlayLayout, skeleton_vertices: np.ndarray, skeleton_faces
     along the shell's rim, at the surface and at DEPTH_SAMPLES of the shell's ``depth`` (mm). The
     skeleton's steps are only final once the gap under the shells is set, which moves the wall's
     lower end; this measures what the parts are."""
-    from .solids import TriangleDistance
+    from .distance import TriangleDistance
 
     rim = layout.rim_edges(0)
     if len(rim) == 0:
@@ -189,7 +189,8 @@ def gaps_below_shells(layout: InlayLayout, shell: float, clearance: float, keep:
     ``start`` (k,): mitres found before for the first k vertices (an earlier cut of the same
     steps: its vertices keep their numbers), to start from.
     """
-    from .solids import TriangleDistance, _averaging
+    from .distance import TriangleDistance
+    from .solids import _averaging
 
     miter = np.asarray(layout.miter, dtype=np.float64).copy()
     room = np.maximum(miter, (np.asarray(layout.limit) - shell - keep) / max(clearance, 1e-9))  # (n,) the most it may grow

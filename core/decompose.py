@@ -14,6 +14,7 @@ from typing import Callable
 import numpy as np
 
 from .errors import ParameterError, TesseraError
+from .distance import measuring_on
 from .clearance import TARGET_SLACK, BelowGaps, LocalMargin, cut_shells_with_clearance, gaps_below_shells, wall_gaps
 from .inlay import InlayLayout, SurfaceOffsets, inlay_layout
 from .parts import DecomposeParams, Part, shell_parts, skeleton_part, step_retreat, steps_misfit
@@ -155,6 +156,12 @@ def decompose(tess: Tessellation, params: DecomposeParams | None = None, backend
         from .fields import get_backend
 
         backend = get_backend("auto")
+    with measuring_on(backend):
+        return _decompose_measured(tess, params, backend, per_cell_border, say)
+
+
+def _decompose_measured(tess: Tessellation, params: DecomposeParams, backend,
+                        per_cell_border: dict[int, float] | None, say: Progress) -> Decomposition:
     timings: dict[str, float] = {}
     clock = time.perf_counter()
 

@@ -166,7 +166,7 @@ class SegmentDistance:
             if groups is None:
                 raise ValueError("this SegmentDistance is grouped: pass the points' groups")
             query = np.column_stack([points, _GROUP_GAP * np.asarray(groups, dtype=np.float64)])
-        _, idx = self.tree.query(query, k=self.k)
+        _, idx = self.tree.query(query, k=self.k, workers=-1)
         idx = np.asarray(idx).reshape(len(points), -1)
         seg = self.owner[idx]                                                 # (p, k)
         a, b = self.a[seg], self.b[seg]

@@ -195,7 +195,7 @@ def steps_misfit(layout: InlayLayout, params: DecomposeParams, keep: float, crow
     bool: that last test's answer for the first k vertices, measured before (on a layout
     whose shells were no smaller: the vertices of a layout keep their numbers when it is cut).
     """
-    from .solids import TriangleDistance
+    from .distance import TriangleDistance
 
     t, c = params.shell, params.clearance
     inside = layout.distance >= 0

@@ -14,6 +14,7 @@ from typing import Callable
 
 import numpy as np
 
+from .distance import TriangleDistance
 from .errors import TesseraError
 
 
@@ -220,83 +221,6 @@ def check_solid(vertices: np.ndarray, faces: np.ndarray) -> SolidCheck:
     status = man.status()
     ok = status == m3d.Error.NoError and not man.is_empty()
     return SolidCheck(bool(ok), str(status), float(man.volume()) if ok else 0.0, int(man.genus()) if ok else -1)
-
-
-def triangle_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
-    """Distance (mm) from each point p to the triangle (a, b, c): all (..., 3), broadcast
-    together; returns (...).
-
-    The nearest point is found by the Voronoi region of the triangle that p projects into
-    (a vertex, an edge, or the face), from dot products alone: with ab = b - a, ac = c - a,
-    d1..d6 the products of ab and ac with p - a, p - b, p - c, the regions are sign tests and
-    the nearest point is a + v ab + w ac."""
-    def dot(u, w):
-        return np.einsum("...i,...i->...", u, w)
-
-    ab, ac = b - a, c - a
-    d1, d2 = dot(ab, p - a), dot(ac, p - a)
-    d3, d4 = dot(ab, p - b), dot(ac, p - b)
-    d5, d6 = dot(ab, p - c), dot(ac, p - c)
-    va, vb, vc = d3 * d6 - d5 * d4, d5 * d2 - d1 * d6, d1 * d4 - d3 * d2
-    with np.errstate(divide="ignore", invalid="ignore"):
-        total = va + vb + vc
-        v_face, w_face = vb / total, vc / total
-        t_ab, t_ac = d1 / (d1 - d3), d2 / (d2 - d6)
-        t_bc = (d4 - d3) / ((d4 - d3) + (d5 - d6))
-    regions = [(d1 <= 0) & (d2 <= 0),                        # vertex a
-               (d3 >= 0) & (d4 <= d3),                       # vertex b
-               (d6 >= 0) & (d5 <= d6),                       # vertex c
-               (vc <= 0) & (d1 >= 0) & (d3 <= 0),            # edge ab
-               (vb <= 0) & (d2 >= 0) & (d6 <= 0),            # edge ac
-               (va <= 0) & (d4 >= d3) & (d5 >= d6)]          # edge bc
-    v = np.select(regions, [0.0, 1.0, 0.0, t_ab, 0.0, 1 - t_bc], v_face)
-    w = np.select(regions, [0.0, 0.0, 1.0, 0.0, t_ac, t_bc], w_face)
-    nearest = a + v[..., None] * ab + w[..., None] * ac
-    return np.linalg.norm(p - nearest, axis=-1)
-
-
-class TriangleDistance:
-    """Euclidean distance (mm) from points to a triangle set (m, 3, 3): the ``k`` triangles whose
-    centres are nearest a point are measured exactly (enough where the triangles are no larger
-    than a few times the distances that matter; where a cut mesh's slivers crowd the nearest
-    centres, ask for more). ``normals`` (m, 3): the triangles' unit normals (from their winding)."""
-
-    def __init__(self, triangles: np.ndarray, k: int = 8) -> None:
-        from scipy.spatial import cKDTree
-
-        self.tri = np.asarray(triangles, dtype=np.float64)
-        centres = self.tri.mean(axis=1)
-        self.radius = np.linalg.norm(self.tri - centres[:, None], axis=2).max(axis=1) if len(self.tri) else np.zeros(0)
-        n = np.cross(self.tri[:, 1] - self.tri[:, 0], self.tri[:, 2] - self.tri[:, 0]) if len(self.tri) else np.zeros((0, 3))
-        self.normals = n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
-        self.tree = cKDTree(centres) if len(self.tri) else None
-        self.k = min(k, len(self.tri))
-
-    def __call__(self, points: np.ndarray, directions: np.ndarray | None = None,
-                 facing: Callable[[np.ndarray], np.ndarray] | None = None) -> np.ndarray:
-        """(p,) distance of each point (p, 3) to the nearest triangle; with ``directions`` (p, 3)
-        and ``facing`` (cosines (p, k) -> bool), only the triangles whose normal's cosine with the
-        point's direction it accepts count (inf where none does)."""
-        points = np.asarray(points, dtype=np.float64)
-        if self.tree is None or len(points) == 0:
-            return np.full(len(points), np.inf)
-        centre, idx = self.tree.query(points, k=self.k)
-        centre, idx = np.asarray(centre).reshape(len(points), -1), np.asarray(idx).reshape(len(points), -1)
-        r = self.radius[idx]
-        if facing is not None:
-            unit = directions / np.maximum(np.linalg.norm(directions, axis=1, keepdims=True), 1e-300)
-            centre = np.where(facing(np.einsum("pkj,pj->pk", self.normals[idx], unit)), centre, np.inf)
-        # a triangle whose bounding sphere lies beyond another triangle's farthest point cannot be nearest
-        keep = np.isfinite(centre) & (centre - r <= (centre + r).min(axis=1, keepdims=True))
-        rows, cols = np.nonzero(keep)                                        # rows ascending
-        out = np.full(len(points), np.inf)
-        if len(rows) == 0:
-            return out
-        t = self.tri[idx[rows, cols]]                                        # (kept, 3, 3)
-        d = triangle_distance(points[rows], t[:, 0], t[:, 1], t[:, 2])
-        starts = np.flatnonzero(np.r_[True, rows[1:] != rows[:-1]])
-        out[rows[starts]] = np.minimum.reduceat(d, starts)
-        return out
 
 
 DEPTH_ROUNDS = 3  # Newton-like rounds of true_depth_scale

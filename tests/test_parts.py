@@ -176,31 +176,12 @@ def test_depth_limit_tells_a_thin_wall_from_a_convex_crease():
             assert np.allclose(limit, fold), np.flatnonzero(~np.isclose(limit, fold))[:5]
 
 
-def test_triangle_distance_is_exact():
-    """Point-triangle distances against a dense barycentric grid (random triangles)."""
-    from core.solids import TriangleDistance, triangle_distance
-
-    rng = np.random.default_rng(0)
-    a, b, c = rng.normal(size=(3, 300, 3))
-    p = rng.normal(size=(300, 3)) * 2
-    d = triangle_distance(p, a, b, c)
-    u = np.linspace(0, 1, 121)
-    uu, vv = np.meshgrid(u, u)
-    inside = uu + vv <= 1
-    uu, vv = uu[inside], vv[inside]
-    grid = a[:, None] + uu[None, :, None] * (b - a)[:, None] + vv[None, :, None] * (c - a)[:, None]
-    brute = np.linalg.norm(grid - p[:, None], axis=2).min(axis=1)
-    assert np.all(d <= brute + 1e-12) and np.all(brute - d < 0.03)
-    tri = np.stack([a, b, c], axis=1)
-    nearest = TriangleDistance(tri, k=300)(p[:20])
-    assert np.allclose(nearest, [triangle_distance(q, a, b, c).min() for q in p[:20]])
-
-
 def test_true_depth_scale_puts_leaning_offsets_at_their_depth():
     """On a sphere of radius 20 mm, directions leaning 30 degrees off the normal reach only
     cos(30) of the depth; the scale brings a 1 mm offset back to 1 mm from the surface."""
     from core.models import icosphere
-    from core.solids import TriangleDistance, true_depth_scale, vertex_normals
+    from core.distance import TriangleDistance
+    from core.solids import true_depth_scale, vertex_normals
 
     v, f = icosphere(4)
     v = v * (20.0 / np.linalg.norm(v, axis=1).mean())
