@@ -67,18 +67,26 @@ RIM_DEPTHS = (0.5, 1.0)  # depths below the surface where rim_gaps measures, as 
 
 
 def _gaps_along_rim(layout: InlayLayout, rim: np.ndarray, distance, depth: float, shares) -> RimGaps:
-    """Gaps from points along the rim edges (SAMPLES along each, at the surface and at ``shares``
-    of ``depth`` below it) to what ``distance`` (points (p, 3) -> (p,) mm) measures."""
-    t = np.asarray(SAMPLES)
+    """Gaps from points on the shells' side walls as built to what ``distance`` (points (p, 3) ->
+    (p,) mm) measures: each rim edge (a, b) walls down to ``depth`` mm with the shell's two
+    triangles (a, a', b') and (a, b', b) (primes at depth), sampled at SAMPLES along the edge, at
+    the surface and at ``shares`` of the wall's height. Where the offset directions turn along
+    the rim the two triangles fold, and the wall bulges off the straight lines between its
+    corners."""
+    top = layout.vertices
+    bottom = top + layout.displacement(depth)
     a, b = rim[:, 0], rim[:, 1]
+    s = np.asarray(SAMPLES)[None, :, None]
 
-    def along(values: np.ndarray) -> np.ndarray:
-        return (values[a][:, None] * (1 - t)[None, :, None] + values[b][:, None] * t[None, :, None]).reshape(-1, 3)
+    def wall(t: float) -> np.ndarray:
+        """(k * len(SAMPLES), 3) points at height share t (0: surface, 1: depth)."""
+        first = top[a][:, None] + t * (bottom[a] - top[a])[:, None] + s * (bottom[b] - bottom[a])[:, None]
+        second = top[a][:, None] + s * (top[b] - top[a])[:, None] + t * (bottom[b] - top[b])[:, None]
+        return np.where(t >= s, first, second).reshape(-1, 3)
 
-    surface_pts = along(layout.vertices)
-    g0 = distance(surface_pts)
-    g1 = np.min([distance(along(layout.vertices + layout.displacement(share * depth))) for share in shares], axis=0)
-    return RimGaps(surface_pts, np.minimum(g0, g1), float(g0.min()), float(g1.min()))
+    g0 = distance(wall(0.0))
+    g1 = np.min([distance(wall(share)) for share in shares], axis=0)
+    return RimGaps(wall(0.0), np.minimum(g0, g1), float(g0.min()), float(g1.min()))
 
 
 class LocalMargin:
@@ -208,12 +216,36 @@ def gaps_below_shells(layout: InlayLayout, shell: float, clearance: float, keep:
     below = TriangleDistance(bottom[shell_faces], k=SLIVER_CANDIDATES)
     spread = _averaging(len(layout.vertices), layout.faces)
     target = clearance + TARGET_SLACK
+    over = shell_faces[np.isin(shell_faces, moving).all(axis=1)]  # the shells' bottom over the step
+    slot = np.full(len(miter), -1)
+    slot[moving] = np.arange(len(moving))
+    candidates: list[np.ndarray | None] = [None, None]  # the probes' triangles, found in the first round
+    # each vertex's own faces on the other sheet are candidates too (the nearest centres miss a large one)
+    near = _faces_at(layout.faces, len(layout.vertices))(moving)
+    own = [_distinct(_rows_in(near, np.flatnonzero(layout.beyond[:, 0]), len(layout.faces))),
+           _distinct(_rows_in(near, np.flatnonzero(under), len(layout.faces)))]
     gap = np.full(len(moving), np.inf)
     check = np.ones(len(moving), dtype=bool)  # what to measure (again): all, then what moved
     for _ in range(rounds + 1):
         top = layout.vertices + (shell + miter * clearance)[:, None] * layout.directions
         v = moving[check]
-        gap[check] = np.minimum(below(top[v]), TriangleDistance(top[step_faces], k=SLIVER_CANDIDATES)(bottom[v]))
+        step_top = TriangleDistance(top[step_faces], k=SLIVER_CANDIDATES)
+        gap[check] = np.minimum(below(top[v], extra=own[0][check]), step_top(bottom[v], extra=own[1][check]))
+        # between the sheets' vertices the gap can dip lower (the sheets tilt against each other
+        # across a face): each face's centre and edge midpoints count for its corners too
+        for side, (faces, sheet, other) in enumerate(((step_faces, top, below), (over, bottom, step_top))):
+            ends = slot[faces]
+            redo = check[ends].any(axis=1)
+            corners = sheet[faces]                                                # (f, 3, 3)
+            probes = np.concatenate([corners.mean(axis=1)[:, None], 0.5 * (corners + np.roll(corners, 1, axis=1))],
+                                    axis=1).reshape(-1, 3)
+            if candidates[side] is None:  # the sheets move little from round to round: keep the triangles
+                nearest = other.nearest_rows(probes).reshape(len(faces), -1)      # the probes' nearest centres
+                # (a corner's two rings hold every face that touches the face)
+                candidates[side] = np.concatenate([nearest, own[side][ends[:, 0]]], axis=1)
+            d = other.among(probes.reshape(len(faces), 4, 3)[redo].reshape(-1, 3), candidates[side],
+                            rows=np.repeat(np.flatnonzero(redo), 4))
+            np.minimum.at(gap, ends[redo], d.reshape(-1, 4).min(axis=1)[:, None])
         short = gap < target
         if not short.any() or _ == rounds:
             break
@@ -230,3 +262,42 @@ def gaps_below_shells(layout: InlayLayout, shell: float, clearance: float, keep:
     vertex_gap = np.full(len(miter), np.inf)
     vertex_gap[moving] = gap
     return BelowGaps(miter, float(gap[worst]), layout.vertices[moving[worst]], vertex_gap)
+
+
+def _faces_at(faces: np.ndarray, n_vertices: int):
+    """A function of vertex indices (r,) -> (r, k): the faces (m, 3) that touch a vertex sharing
+    a face with each (two rings: a cut vertex a hair away from another holds none of the faces
+    the other does), -1 padding the rows."""
+    from scipy.sparse import csr_matrix
+
+    m = len(faces)
+    incidence = csr_matrix((np.ones(3 * m), (faces.ravel(), np.repeat(np.arange(m), 3))), shape=(n_vertices, m))
+    neighbours = (incidence @ incidence.T).tocsr()
+
+    def at(vertices: np.ndarray) -> np.ndarray:
+        near = (neighbours[vertices] @ incidence).tocsr()
+        counts = np.diff(near.indptr)
+        out = np.full((len(vertices), int(counts.max(initial=0))), -1, dtype=np.int64)
+        rows = np.repeat(np.arange(len(vertices)), counts)
+        out[rows, np.arange(len(near.indices)) - near.indptr[rows]] = near.indices
+        return out
+
+    return at
+
+
+def _distinct(rows: np.ndarray) -> np.ndarray:
+    """(r, k) indices (-1: none) with the repeats in each row dropped, as few columns as the
+    fullest row needs, -1 padding."""
+    out = np.sort(rows, axis=1)
+    out[:, 1:][out[:, 1:] == out[:, :-1]] = -1
+    out = -np.sort(-out, axis=1)                                     # -1s last
+    return out[:, :int((out >= 0).sum(axis=1).max(initial=0))]
+
+
+def _rows_in(faces: np.ndarray, subset: np.ndarray, m: int) -> np.ndarray:
+    """``faces`` (r, k) face indices (-1: none) as rows of the triangle set made of the faces
+    ``subset`` (ascending indices into m faces); -1 where a face is not in it."""
+    row = np.full(m + 1, -1, dtype=np.int64)
+    row[subset] = np.arange(len(subset))
+    return row[faces]
+

@@ -2,9 +2,10 @@
 nearest-triangle query built on it, on numpy (the reference) or on an OpenCL device.
 
 ``TriangleDistance`` finds each point's candidate triangles on the host (a KD-tree over the
-triangles' centres) and measures them exactly with the engine in use: numpy unless a caller
-runs it inside ``measuring_on(backend)`` with the OpenCL backend, whose device then runs
-``kernels/nearest_triangle.cl``. Both give the same distances (to rounding).
+triangles' centres, and whatever the caller knows lies near) and measures them exactly with the
+engine in use: numpy unless a caller runs it inside ``measuring_on(backend)`` (a decomposition
+does), where an OpenCL device runs ``kernels/nearest_triangle.cl``. Both give the same
+distances (to rounding).
 """
 
 from __future__ import annotations
@@ -56,18 +57,21 @@ def triangle_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray
     return np.linalg.norm(p - nearest, axis=-1)
 
 
-def nearest_of_candidates(points: np.ndarray, triangles: np.ndarray, candidates: np.ndarray) -> np.ndarray:
+def nearest_of_candidates(points: np.ndarray, triangles: np.ndarray, candidates: np.ndarray,
+                          rows: np.ndarray | None = None) -> np.ndarray:
     """(p,) mm: each point's (p, 3) distance to the nearest of its candidate triangles
-    (``candidates`` (p, k) indices into ``triangles`` (m, 3, 3), -1 where one does not count;
-    inf where none counts). The numpy reference of the OpenCL kernel."""
-    rows, cols = np.nonzero(candidates >= 0)                             # rows ascending
+    (``candidates`` (r, k) indices into ``triangles`` (m, 3, 3), -1 where one does not count; the
+    row of point i is ``rows[i]``, i itself by default; inf where none counts). The numpy
+    reference of the OpenCL kernel."""
+    table = candidates if rows is None else candidates[rows]
+    point, cols = np.nonzero(table >= 0)                                 # points ascending
     out = np.full(len(points), np.inf)
-    if len(rows) == 0:
+    if len(point) == 0:
         return out
-    t = triangles[candidates[rows, cols]]                                # (kept, 3, 3)
-    d = triangle_distance(points[rows], t[:, 0], t[:, 1], t[:, 2])
-    starts = np.flatnonzero(np.r_[True, rows[1:] != rows[:-1]])
-    out[rows[starts]] = np.fmin.reduceat(d, starts)
+    t = triangles[table[point, cols]]                                    # (kept, 3, 3)
+    d = triangle_distance(points[point], t[:, 0], t[:, 1], t[:, 2])
+    starts = np.flatnonzero(np.r_[True, point[1:] != point[:-1]])
+    out[point[starts]] = np.fmin.reduceat(d, starts)
     return out
 
 
@@ -86,50 +90,81 @@ class OpenCLNearest:
             raise BackendError(f"OpenCL distance kernel build failed on {device.name.strip()}: {exc}") from exc
         per_unit = 4 if device.type & cl.device_type.CPU else 32
         self._work_items = 64 * max(int(device.max_compute_units), 1) * per_unit
-        self._triangles: tuple[int, object] | None = None   # (id of the host array, its buffer)
+        self._cache: dict[int, tuple[np.ndarray, object]] = {}   # id -> (host array, its buffer), newest last
 
-    def __call__(self, points: np.ndarray, triangles: np.ndarray, candidates: np.ndarray) -> np.ndarray:
+    def _buffer(self, array: np.ndarray, dtype, shape) -> object:
+        """The device copy of a host array, reused while the caller passes the same array (the
+        same triangles or candidates round after round); the last CACHED arrays are kept."""
+        hit = self._cache.pop(id(array), None)
+        if hit is None or hit[0] is not array:
+            host = np.ascontiguousarray(array, dtype=dtype).reshape(shape)
+            hit = (array, self._cl.Buffer(self.ctx, self._cl.mem_flags.READ_ONLY | self._cl.mem_flags.COPY_HOST_PTR,
+                                          hostbuf=host))
+        self._cache[id(array)] = hit
+        while len(self._cache) > CACHED:
+            self._cache.pop(next(iter(self._cache)))
+        return hit[1]
+
+    def __call__(self, points: np.ndarray, triangles: np.ndarray, candidates: np.ndarray,
+                 rows: np.ndarray | None = None) -> np.ndarray:
         cl, mf = self._cl, self._cl.mem_flags
-        n, k = candidates.shape
+        n, k = len(points), candidates.shape[1]
         out = np.full(n, np.inf)
         if n == 0 or k == 0:
             return out
-        if self._triangles is None or self._triangles[0] is not triangles:
-            host = np.ascontiguousarray(triangles, dtype=np.float64).reshape(-1, 9)
-            self._triangles = (triangles, cl.Buffer(self.ctx, mf.READ_ONLY | mf.COPY_HOST_PTR, hostbuf=host))
+        tri = self._buffer(triangles, np.float64, (-1, 9))
+        cand = self._buffer(candidates, np.int32, candidates.shape)
+        row = np.arange(n, dtype=np.int32) if rows is None else np.ascontiguousarray(rows, dtype=np.int32)
         pts = cl.Buffer(self.ctx, mf.READ_ONLY | mf.COPY_HOST_PTR, hostbuf=np.ascontiguousarray(points, dtype=np.float64))
-        cand = cl.Buffer(self.ctx, mf.READ_ONLY | mf.COPY_HOST_PTR, hostbuf=np.ascontiguousarray(candidates, dtype=np.int32))
+        row_buf = cl.Buffer(self.ctx, mf.READ_ONLY | mf.COPY_HOST_PTR, hostbuf=row)
         res = cl.Buffer(self.ctx, mf.WRITE_ONLY, out.nbytes)
-        self._kernel.set_args(np.int32(n), np.int32(k), pts, cand, self._triangles[1], res)
+        self._kernel.set_args(np.int32(n), np.int32(k), pts, cand, row_buf, tri, res)
         items = min(((n + 63) // 64) * 64, self._work_items)
         cl.enqueue_nd_range_kernel(self.queue, self._kernel, (items,), (64,))
         cl.enqueue_copy(self.queue, out, res)
         return out
 
 
+CACHED = 6  # device copies of host arrays kept by OpenCLNearest
+
 _ENGINE: contextvars.ContextVar[Callable | None] = contextvars.ContextVar("tessera_distance_engine", default=None)
-_OPENCL_ENGINES: dict[int, OpenCLNearest] = {}
+_OPENCL_ENGINES: dict[int | None, OpenCLNearest | None] = {}
 
 
 @contextlib.contextmanager
 def measuring_on(backend) -> Iterator[None]:
-    """Within this block, ``TriangleDistance`` measures on ``backend``'s OpenCL device when it
-    has one (an ``OpenCLBackend``), else with numpy. ``TESSERA_DISTANCE=numpy`` keeps numpy."""
-    engine = None
-    ctx = getattr(backend, "ctx", None)
-    if ctx is not None and os.environ.get("TESSERA_DISTANCE", "").lower() != "numpy":
-        engine = _OPENCL_ENGINES.get(id(ctx))
-        if engine is None:
-            try:
-                engine = OpenCLNearest(backend._cl, ctx, backend.queue)
-                _OPENCL_ENGINES[id(ctx)] = engine
-            except BackendError as exc:
-                log.warning("distances measured with numpy: %s", exc)
-    token = _ENGINE.set(engine)
+    """Within this block, ``TriangleDistance`` measures on an OpenCL device: ``backend``'s when it
+    is the OpenCL backend, else the one ``auto`` would pick (the growth backend and the distance
+    engine are separate choices: the numpy growth reference still measures quickly); numpy where
+    no device works or ``TESSERA_DISTANCE=numpy`` asks for it."""
+    token = _ENGINE.set(None if os.environ.get("TESSERA_DISTANCE", "").lower() == "numpy" else _opencl_engine(backend))
     try:
         yield
     finally:
         _ENGINE.reset(token)
+
+
+def _opencl_engine(backend) -> OpenCLNearest | None:
+    """The OpenCL engine on ``backend``'s context, or on a context of its own; None (numpy) if no
+    device works, said once in the log."""
+    ctx = getattr(backend, "ctx", None)
+    key = id(ctx) if ctx is not None else None
+    if key in _OPENCL_ENGINES:
+        return _OPENCL_ENGINES[key]
+    engine = None
+    try:
+        if ctx is not None:
+            engine = OpenCLNearest(backend._cl, ctx, backend.queue)
+        else:
+            from .fields.opencl_backend import _import_cl, _pick_device
+
+            cl = _import_cl()
+            own = cl.Context([_pick_device(cl)])
+            engine = OpenCLNearest(cl, own, cl.CommandQueue(own))
+    except BackendError as exc:
+        log.warning("distances measured with numpy: %s", exc)
+    _OPENCL_ENGINES[key] = engine
+    return engine
 
 
 class TriangleDistance:
@@ -142,7 +177,7 @@ class TriangleDistance:
         from scipy.spatial import cKDTree
 
         self.tri = np.asarray(triangles, dtype=np.float64)
-        centres = self.tri.mean(axis=1)
+        self.centres = centres = self.tri.mean(axis=1)
         self.radius = np.linalg.norm(self.tri - centres[:, None], axis=2).max(axis=1) if len(self.tri) else np.zeros(0)
         n = np.cross(self.tri[:, 1] - self.tri[:, 0], self.tri[:, 2] - self.tri[:, 0]) if len(self.tri) else np.zeros((0, 3))
         self.normals = n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
@@ -150,15 +185,17 @@ class TriangleDistance:
         self.k = min(k, len(self.tri))
 
     def __call__(self, points: np.ndarray, directions: np.ndarray | None = None,
-                 facing: Callable[[np.ndarray], np.ndarray] | None = None) -> np.ndarray:
+                 facing: Callable[[np.ndarray], np.ndarray] | None = None,
+                 extra: np.ndarray | None = None) -> np.ndarray:
         """(p,) distance of each point (p, 3) to the nearest triangle; with ``directions`` (p, 3)
         and ``facing`` (cosines (p, k) -> bool), only the triangles whose normal's cosine with the
-        point's direction it accepts count (inf where none does)."""
+        point's direction it accepts count (inf where none does). ``extra`` (p, j): more candidate
+        rows per point (-1: none), measured too: the triangles a caller knows lie near (a large
+        triangle's centre can be farther than k others' while the triangle itself is nearest)."""
         points = np.asarray(points, dtype=np.float64)
         if self.tree is None or len(points) == 0:
             return np.full(len(points), np.inf)
-        centre, idx = self.tree.query(points, k=self.k, workers=-1)
-        centre, idx = np.asarray(centre).reshape(len(points), -1), np.asarray(idx).reshape(len(points), -1)
+        centre, idx = self._query(points)
         if facing is not None:
             unit = directions / np.maximum(np.linalg.norm(directions, axis=1, keepdims=True), 1e-300)
             centre = np.where(facing(np.einsum("pkj,pj->pk", self.normals[idx], unit)), centre, np.inf)
@@ -166,5 +203,46 @@ class TriangleDistance:
         r = self.radius[idx]
         keep = np.isfinite(centre) & (centre - r <= (centre + r).min(axis=1, keepdims=True))
         candidates = np.where(keep, idx, -1)
+        return self.among(points, candidates if extra is None else np.concatenate([candidates, extra], axis=1))
+
+    def _query(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        centre, idx = self.tree.query(points, k=self.k, workers=-1)
+        return np.asarray(centre).reshape(len(points), -1), np.asarray(idx).reshape(len(points), -1)
+
+    def nearest_rows(self, points: np.ndarray) -> np.ndarray:
+        """(p, k) the triangles whose centres lie nearest each point (p, 3): candidates for
+        ``among`` while the points move little."""
+        points = np.asarray(points, dtype=np.float64)
+        if self.tree is None or len(points) == 0:
+            return np.full((len(points), 0), -1, dtype=np.int64)
+        return self._query(points)[1]
+
+    def among(self, points: np.ndarray, candidates: np.ndarray, rows: np.ndarray | None = None) -> np.ndarray:
+        """(p,) distance of each point (p, 3) to the nearest of its candidates: row ``rows[i]`` (by
+        default i) of ``candidates`` (r, k), rows of this triangle set (-1: none; inf where none
+        is given). Passing the same ``candidates`` array again reuses its device copy."""
+        points = np.asarray(points, dtype=np.float64)
         engine = _ENGINE.get()
-        return (engine or nearest_of_candidates)(points, self.tri, candidates)
+        if engine is not None:
+            return engine(points, self.tri, candidates, rows)
+        # numpy measures only what may be nearer than the nearest found so far: candidates in the
+        # order of a lower bound on their distance (the point's distance to the triangle's
+        # bounding sphere, or to its plane), a column at a time, each row until the bound passes
+        # its nearest
+        table = candidates if rows is None else candidates[rows]
+        valid = table >= 0
+        pick = np.where(valid, table, 0)
+        offset = points[:, None] - self.centres[pick]                                  # (p, k, 3)
+        bound = np.maximum(np.linalg.norm(offset, axis=2) - self.radius[pick],
+                           np.abs(np.einsum("pkj,pkj->pk", offset, self.normals[pick])))
+        bound = np.where(valid, bound, np.inf)
+        order = np.argsort(bound, axis=1)
+        bound, pick = np.take_along_axis(bound, order, axis=1), np.take_along_axis(pick, order, axis=1)
+        best = np.full(len(points), np.inf)
+        for j in range(table.shape[1]):
+            live = np.flatnonzero(bound[:, j] < best)
+            if len(live) == 0:
+                break
+            t = self.tri[pick[live, j]]
+            best[live] = np.fmin(best[live], triangle_distance(points[live], t[:, 0], t[:, 1], t[:, 2]))
+        return best

@@ -45,8 +45,13 @@ def test_opencl_distances_agree_with_numpy():
         directions = rng.normal(size=points.shape)
         query = TriangleDistance(tri, k=12)
         facing_device = query(points, directions, facing=lambda cos: cos > 0.3)
+        rows = rng.integers(0, len(points), size=3000)
+        shared_device = query.among(points[:3000], candidates, rows=rows)
     assert np.all(np.isinf(on_device[:7])) and np.all(np.isinf(reference[:7]))
     assert np.allclose(on_device[7:], reference[7:], rtol=0, atol=1e-9)
+    shared_numpy = query.among(points[:3000], candidates, rows=rows)   # numpy: bounded search
+    assert np.allclose(shared_device, shared_numpy, rtol=0, atol=1e-9)
+    assert np.allclose(shared_numpy, nearest_of_candidates(points[:3000], tri, candidates, rows), rtol=0, atol=1e-12)
     facing_numpy = query(points, directions, facing=lambda cos: cos > 0.3)
     assert np.isinf(facing_numpy).any() and np.isfinite(facing_numpy).any()
     assert np.array_equal(np.isinf(facing_device), np.isinf(facing_numpy))

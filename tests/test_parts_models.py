@@ -51,17 +51,17 @@ def test_parts_are_closed_solids_one_shell_per_cell(model, request):
 @pytest.mark.parametrize("model", ["bunny150", "rocker150"])
 def test_shells_keep_their_gap_to_the_skeleton(model, request):
     """No shell overlaps the skeleton; manifold3d's exact minimum gap between all shells and the
-    skeleton is 0.374 mm on the bunny and 0.342 mm on the rocker arm, the engine's own
-    measurements (side walls, under the shells) 0.375 mm or more: the issue's 0.39 is not met at
-    a few crease points."""
+    skeleton is at least the clearance less 0.01 mm (the issue's bound; 0.396 mm on the bunny,
+    0.390 mm on the rocker arm), as are the engine's own measurements (side walls, under the
+    shells)."""
     _, dec = request.getfixturevalue(model)
     c = dec.params.clearance
     skeleton = m3d.Manifold.compose([_manifold(p) for p in dec.skeleton])
     for p in dec.shells:
         assert (skeleton ^ _manifold(p)).volume() < 1e-3, p.name
-    assert dec.side_gap >= c - 0.03 and dec.gap_below() >= c - 0.03, (dec.side_gap, dec.gap_below())
+    assert dec.side_gap >= c - 0.01 and dec.gap_below() >= c - 0.01, (dec.side_gap, dec.gap_below())
     shells = m3d.Manifold.compose([_manifold(p) for p in dec.shells])
-    assert shells.min_gap(skeleton, 1.0) >= 0.33
+    assert shells.min_gap(skeleton, 1.0) >= c - 0.01
     assert dec.exact_gap == pytest.approx(shells.min_gap(skeleton, c), abs=1e-6)
 
 

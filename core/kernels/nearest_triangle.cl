@@ -1,7 +1,8 @@
 // Distance from each point to the nearest of its candidate triangles (double precision).
 //
 // points     (p, 3)  mm
-// candidates (p, k)  triangle indices, -1 where a candidate does not count
+// candidates (r, k)  triangle indices, -1 where a candidate does not count
+// rows       (p,)    the row of candidates each point uses
 // triangles  (m, 9)  corners a, b, c, mm
 // out        (p,)    mm; INFINITY where no candidate counts
 //
@@ -31,13 +32,14 @@ static double squared_distance(double3 p, double3 a, double3 b, double3 c) {
 }
 
 __kernel void nearest_triangle(const int n, const int k, __global const double *points,
-                               __global const int *candidates, __global const double *triangles,
+                               __global const int *candidates, __global const int *rows,
+                               __global const double *triangles,
                                __global double *out) {
     for (int i = get_global_id(0); i < n; i += get_global_size(0)) {
         double3 p = vload3(i, points);
         double best = INFINITY;
         for (int j = 0; j < k; ++j) {
-            int t = candidates[(long)i * k + j];
+            int t = candidates[(long)rows[i] * k + j];
             if (t < 0) continue;
             __global const double *q = triangles + 9 * (long)t;
             best = fmin(best, squared_distance(p, vload3(0, q), vload3(1, q), vload3(2, q)));
