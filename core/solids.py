@@ -10,7 +10,6 @@ solid as long as the depth stays below the local radius of curvature (checked af
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 
