@@ -302,6 +302,9 @@ def cmd_decompose(args) -> int:
                     "the steps along the rest of their rim (see steps_left_out in report.json)", len(left["cells"]),
                     ", ".join(map(str, left["cells"][:8])) + (", ..." if len(left["cells"]) > 8 else ""),
                     left["area_mm2"])
+    if report["floored_cells"]:
+        log.warning("%d cell(s) too small for an opening under the shell got a floor: the deepest step closes them "
+                    "(see floored_cells in report.json)", len(report["floored_cells"]))
     if report["narrow_steps_mm"]:
         log.warning("%d cell(s) too small for --inlay %g mm got narrower steps (see narrow_steps_mm in report.json)",
                     len(report["narrow_steps_mm"]), params.inlay)

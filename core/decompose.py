@@ -24,6 +24,7 @@ from .tessellation import Tessellation
 
 Progress = Callable[[float, str], None]
 MIN_OPENING = 1.0  # mm: the opening left in a cell's skeleton under its shell, at the deepest step
+# (a cell too small for it is floored: its deepest step closes the cell, and is at least this wide)
 MIN_UNDER_SHELL = 0.25  # mm: how far the first step must reach under the shell's edge in a small cell
 GAP_TOLERANCE = 0.01  # mm below the clearance that a measured gap may stay before the shells are refused
 FINAL_ROUNDS = 1  # rounds of moving the shells' edge after measuring it against the finished skeleton
@@ -55,6 +56,7 @@ class Decomposition:
     side_point: np.ndarray | None = None
     exact_gap: float = float("inf")  # mm, manifold3d's min gap between shells and skeleton (up to the clearance)
     inlays: np.ndarray | None = None  # (cells,) mm, each cell's step inlay (narrower in small cells)
+    floored: np.ndarray | None = None  # (cells,) bool: the deepest step closes the cell (too small for an opening)
 
     @property
     def parts(self) -> list[Part]:
@@ -104,6 +106,7 @@ class Decomposition:
             "steps_left_out": self.steps_left_out(),
             "narrow_steps_mm": {str(c): float(w) for c, w in enumerate(self.inlays if self.inlays is not None else [])
                                 if w < self.params.inlay - 1e-9},
+            "floored_cells": [] if self.floored is None else [int(c) for c in np.flatnonzero(self.floored)],
             "parts": [part_entry(p) for p in self.parts],
             "timings_s": dict(self.timings),
         }
@@ -121,10 +124,11 @@ def check_room(tess: Tessellation, params: DecomposeParams, per_cell_border: dic
     """Refuse, before any work, borders and steps that leave a cell no shell or no opening.
 
     A cell's depth is the largest distance from its border to a point inside it; it must hold half
-    the border, the skeleton's reach under the shell and an opening of MIN_OPENING mm. The reach
-    may be less than steps x inlay: a cell too small for the full inlay gets narrower steps, down
-    to ones that reach MIN_UNDER_SHELL mm under the shell's edge (``_steps_layout``, on the
-    retracted border); a cell smaller than that is refused.
+    the border and the skeleton's steps under the shell. The steps may be narrower than the
+    inlay: a cell too small for the full inlay gets narrower steps, down to ones that reach
+    MIN_UNDER_SHELL mm under the shell's edge, and one too small for those and an opening of
+    MIN_OPENING mm gets a floor: its deepest step closes the cell, at least MIN_OPENING mm wide
+    (``_steps_layout``, on the retracted border); a cell smaller than that is refused.
     """
     widths = np.full(tess.n_cells, params.border)
     for c, w in (per_cell_border or {}).items():
@@ -135,16 +139,16 @@ def check_room(tess: Tessellation, params: DecomposeParams, per_cell_border: dic
         widths[int(c)] = float(w)
     depth = cell_depth(tess, border_distance(tess))
     narrowest = params.offsets()[0] + MIN_UNDER_SHELL if params.n_steps else 0.0
-    reach = max(narrowest * params.n_steps, params.clearance)
+    reach = max(narrowest * max(params.n_steps - 1, 0), params.clearance)   # the steps above a floor
     need = widths / 2 + reach + MIN_OPENING
     short = np.flatnonzero(depth < need)
     if len(short):
         c = int(short[np.argmin(depth[short] - need[short])])
         raise ParameterError(
             f"cell {c} is too small for these parameters: its centre is {depth[c]:.2f} mm from its border, but half "
-            f"the border ({widths[c] / 2:g} mm), the skeleton's reach under the shell (at least {reach:.2f} mm: "
-            f"{params.n_steps} steps reaching {MIN_UNDER_SHELL:g} mm under the shell's edge) and a {MIN_OPENING:g} mm "
-            f"opening need {need[c]:.2f} mm; use fewer cells, a narrower --border or fewer --steps")
+            f"the border ({widths[c] / 2:g} mm) and the skeleton's steps under the shell (at least {reach + MIN_OPENING:.2f} "
+            f"mm: {params.n_steps} steps, each reaching {MIN_UNDER_SHELL:g} mm under the shell's edge, the last a "
+            f"{MIN_OPENING:g} mm floor) need {need[c]:.2f} mm; use fewer cells, a narrower --border or fewer --steps")
 
 
 def decompose(tess: Tessellation, params: DecomposeParams | None = None, backend=None,
@@ -177,10 +181,10 @@ def _decompose_measured(tess: Tessellation, params: DecomposeParams, backend,
     retraction = retract(tess, backend, params.border, per_cell_border)
     lap("retraction")
     say(0.35, "cutting the inlay layout")
-    steps, inlays = _steps_layout(tess, retraction, params)
+    steps, inlays, floored = _steps_layout(tess, retraction, params)
     margin, crowded, miter = None, None, None
     for final in range(FINAL_ROUNDS + 1):
-        layout, offset, gap, margin = _layout_with_clearance(steps, params, inlays, margin)
+        layout, offset, gap, margin = _layout_with_clearance(steps, params, inlays, floored, margin)
         layout, below, crowded = _fit_steps(layout, params, crowded, miter)
         shared = len(steps.vertices)  # the vertices every round's cut keeps (with their numbers)
         crowded = None if crowded is None else crowded[:shared]
@@ -209,7 +213,7 @@ def _decompose_measured(tess: Tessellation, params: DecomposeParams, backend,
     return Decomposition(tess, params, retraction, layout, shells, skeleton, offset, gap, timings,
                          below_gap=below.gap if below is not None else float(params.clearance),
                          below_point=below.point if below is not None else None, side_point=side_point,
-                         exact_gap=exact, inlays=inlays)
+                         exact_gap=exact, inlays=inlays, floored=floored)
 
 
 def _exact_gap(shells: list[Part], skeleton: Part, params: DecomposeParams) -> float:
@@ -263,35 +267,51 @@ def _fit_steps(layout: InlayLayout, params: DecomposeParams, crowded: np.ndarray
 
 
 def _steps_layout(tess: Tessellation, retraction: Retraction, params: DecomposeParams
-                  ) -> tuple[InlayLayout, np.ndarray]:
+                  ) -> tuple[InlayLayout, np.ndarray, np.ndarray]:
     """The growth mesh cut at the retracted border and the steps' offsets, its offset directions
-    aligned to the border and lengthened to the true shell depth; and each cell's step inlay
-    (cells,) mm: the full one, or what the retracted cell leaves (its depth from the border less
-    MIN_OPENING, shared by the steps), refused below MIN_UNDER_SHELL under the shell's edge."""
+    aligned to the border and lengthened to the true shell depth; each cell's step inlay (cells,)
+    mm: the full one, or what the retracted cell leaves (its depth from the border less
+    MIN_OPENING, shared by the steps); and which cells are floored (cells,) bool: where that
+    falls below MIN_UNDER_SHELL under the shell's edge, the deepest step closes the cell instead
+    of leaving an opening (the others share the depth less MIN_OPENING of floor), refused where
+    even those fall short."""
     ctx = tess.context
     surface = SurfaceOffsets.of(ctx.vertices, ctx.faces, smoothing=2 * params.depth, depth=params.depth,
                                 apart=params.clearance + 0.05)
     start = params.offsets()[0]
     layout = inlay_layout(tess, retraction, (), surface)
     inlays = np.full(tess.n_cells, float(params.inlay))
+    floored = np.zeros(tess.n_cells, dtype=bool)
     if params.n_steps:
+        k = params.n_steps
         depth = np.zeros(tess.n_cells)
         np.maximum.at(depth, layout.vertex_cell, layout.distance)
-        inlays = np.minimum(inlays, (depth - MIN_OPENING) / params.n_steps)
-        c = int(np.argmin(inlays))
-        if inlays[c] < start + MIN_UNDER_SHELL:
-            raise ParameterError(f"cell {c} is too small for these parameters: its centre is {depth[c]:.2f} mm from the "
-                                 f"skeleton's border, too little for {params.n_steps} steps reaching {MIN_UNDER_SHELL:g} mm "
-                                 f"under the shell's edge and a {MIN_OPENING:g} mm opening; use fewer cells, a narrower "
-                                 "--border or fewer --steps")
-        for k in range(1, params.n_steps + 1):
-            layout = layout.cut(k * params.inlay, scale=inlays / params.inlay)
+        inlays = np.minimum(inlays, (depth - MIN_OPENING) / k)
+        floored = inlays < start + MIN_UNDER_SHELL
+        if k > 1:  # the steps above the floor share what the floor leaves
+            inlays[floored] = np.minimum(params.inlay, (depth[floored] - MIN_OPENING) / (k - 1))
+            c = int(np.argmin(np.where(floored, inlays, np.inf)))
+            if floored[c] and inlays[c] < start + MIN_UNDER_SHELL:
+                raise ParameterError(f"cell {c} is too small for these parameters: its centre is {depth[c]:.2f} mm from "
+                                     f"the skeleton's border, too little for {k} steps, each reaching "
+                                     f"{MIN_UNDER_SHELL:g} mm under the shell's edge, the last a {MIN_OPENING:g} mm floor; "
+                                     "use fewer cells, a narrower --border or fewer --steps")
+        else:
+            inlays[floored] = np.maximum(depth[floored], start + MIN_UNDER_SHELL)   # one step: the floor itself
+        for j in range(1, k + 1):
+            scale = inlays / params.inlay
+            if j == k:
+                scale = np.where(floored, FLOOR_SCALE, scale)   # past the cell's centre: the step covers it
+            layout = layout.cut(j * params.inlay, scale=scale)
     layout = layout.aligned_to_border(reach=max(params.reach, start + params.clearance),
                                       blend=2 * params.depth).at_true_depth(params.shell)
-    return layout, inlays
+    return layout, inlays, floored
 
 
-def _layout_with_clearance(steps: InlayLayout, params: DecomposeParams, inlays: np.ndarray,
+FLOOR_SCALE = 1e6  # the factor on a floored cell's deepest offset (beyond any point of it)
+
+
+def _layout_with_clearance(steps: InlayLayout, params: DecomposeParams, inlays: np.ndarray, floored: np.ndarray,
                            margin: LocalMargin | None = None) -> tuple[InlayLayout, float, float, LocalMargin]:
     """Cut the shells' edge into the steps' layout with its clearance (``core.clearance``),
     starting from ``margin``. Returns the layout (shells' column first), the largest shell
@@ -305,7 +325,8 @@ def _layout_with_clearance(steps: InlayLayout, params: DecomposeParams, inlays: 
     edge = start + margin(layout.vertices[rim]) if len(rim) else np.zeros(0)   # the shells' edge, mm from the border
     widest = float(edge.max()) if len(rim) else start
     if params.n_steps and len(rim):
-        over = edge - params.n_steps * inlays[layout.vertex_cell[rim]]   # past the deepest step: nothing holds it
+        reach = np.where(floored, np.inf, params.n_steps * inlays)         # (cells,) mm: as far as the deepest step
+        over = edge - reach[layout.vertex_cell[rim]]                      # past the deepest step: nothing holds it
         if over.max() >= 0:
             v = rim[int(np.argmax(over))]
             raise ParameterError(f"the shells' edge needs {edge[int(np.argmax(over))]:.2f} mm from the skeleton's border to "

@@ -146,6 +146,38 @@ def test_small_cells_get_narrower_steps(tess):
         assert skeleton.min_gap(_manifold(p), 1.0) >= params.clearance - 0.01, p.name
 
 
+def test_cells_too_small_for_an_opening_get_a_floor(tess):
+    """A cell whose retracted depth holds its steps reaching under its shell but no opening
+    below them is floored: its deepest step closes the cell (every face of it inside the last
+    footprint), the steps above still reach 0.25 mm under the shell's edge, and the parts are
+    closed solids keeping the clearance. (Three steps and a 0.8 mm clearance: the border leaves
+    the smallest cell 3.5 mm from its retracted border to its centre, where 3 x 1.07 + 1 mm
+    would be needed for an opening and 2 x 1.07 + 1 for a floor.)"""
+    from core.reversal import border_distance, cell_depth
+
+    depth = cell_depth(tess, border_distance(tess))
+    smallest = int(np.argmin(depth))
+    params = DecomposeParams(border=2 * (float(depth[smallest]) - 4.7), steps=3, clearance=0.8)
+    d = decompose(tess, params, backend("numpy"))
+    floored = d.report()["floored_cells"]
+    assert smallest in floored, floored
+    lay = d.layout
+    start = params.offsets()[0]
+    last = params.n_steps
+    for c in floored:
+        cell_faces = lay.cell == c
+        gone = lay.retreat[cell_faces] if lay.retreat is not None else False
+        assert np.all(lay.footprint(last)[cell_faces] | gone), c
+        above = lay.distance[lay.faces[lay.footprint(last - 1) & cell_faces]].max()
+        assert above >= (last - 1) * (start + 0.25) - 0.05, (c, above)
+    for c in set(range(tess.n_cells)) - set(floored):  # the others keep an opening
+        assert not np.all(lay.footprint(last)[lay.cell == c]), c
+    skeleton = _manifold(d.skeleton[0])
+    assert skeleton.status() == m3d.Error.NoError
+    for p in d.shells:
+        assert skeleton.min_gap(_manifold(p), 1.0) >= params.clearance - 0.01, p.name
+
+
 def test_too_curved_surfaces_are_reported_with_their_place(tess):
     with pytest.raises(TesseraError, match=r"at \(.*\) mm"):
         decompose(tess, DecomposeParams(shell=60.0, mould=True), backend("numpy"))
