@@ -221,7 +221,7 @@ def gaps_below_shells(layout: InlayLayout, shell: float, clearance: float, keep:
     slot[moving] = np.arange(len(moving))
     candidates: list[np.ndarray | None] = [None, None]  # the probes' triangles, found in the first round
     # each vertex's own faces on the other sheet are candidates too (the nearest centres miss a large one)
-    near = _faces_at(layout.faces, len(layout.vertices))(moving)
+    near = _faces_near(layout.faces, len(layout.vertices), moving)
     own = [_distinct(_rows_in(near, np.flatnonzero(layout.beyond[:, 0]), len(layout.faces))),
            _distinct(_rows_in(near, np.flatnonzero(under), len(layout.faces)))]
     gap = np.full(len(moving), np.inf)
@@ -264,25 +264,20 @@ def gaps_below_shells(layout: InlayLayout, shell: float, clearance: float, keep:
     return BelowGaps(miter, float(gap[worst]), layout.vertices[moving[worst]], vertex_gap)
 
 
-def _faces_at(faces: np.ndarray, n_vertices: int):
-    """A function of vertex indices (r,) -> (r, k): the faces (m, 3) that touch a vertex sharing
-    a face with each (two rings: a cut vertex a hair away from another holds none of the faces
-    the other does), -1 padding the rows."""
+def _faces_near(faces: np.ndarray, n_vertices: int, vertices: np.ndarray) -> np.ndarray:
+    """(r, k) the faces (m, 3) that touch a vertex sharing a face with each of ``vertices`` (r,)
+    (two rings: a cut vertex a hair away from another holds none of the faces the other does),
+    -1 padding the rows."""
     from scipy.sparse import csr_matrix
 
     m = len(faces)
     incidence = csr_matrix((np.ones(3 * m), (faces.ravel(), np.repeat(np.arange(m), 3))), shape=(n_vertices, m))
-    neighbours = (incidence @ incidence.T).tocsr()
-
-    def at(vertices: np.ndarray) -> np.ndarray:
-        near = (neighbours[vertices] @ incidence).tocsr()
-        counts = np.diff(near.indptr)
-        out = np.full((len(vertices), int(counts.max(initial=0))), -1, dtype=np.int64)
-        rows = np.repeat(np.arange(len(vertices)), counts)
-        out[rows, np.arange(len(near.indices)) - near.indptr[rows]] = near.indices
-        return out
-
-    return at
+    near = (incidence[vertices] @ incidence.T @ incidence).tocsr()
+    counts = np.diff(near.indptr)
+    out = np.full((len(vertices), int(counts.max(initial=0))), -1, dtype=np.int64)
+    rows = np.repeat(np.arange(len(vertices)), counts)
+    out[rows, np.arange(len(near.indices)) - near.indptr[rows]] = near.indices
+    return out
 
 
 def _distinct(rows: np.ndarray) -> np.ndarray:

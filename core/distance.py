@@ -199,10 +199,7 @@ class TriangleDistance:
         if facing is not None:
             unit = directions / np.maximum(np.linalg.norm(directions, axis=1, keepdims=True), 1e-300)
             centre = np.where(facing(np.einsum("pkj,pj->pk", self.normals[idx], unit)), centre, np.inf)
-        # a triangle whose bounding sphere lies beyond another triangle's farthest point cannot be nearest
-        r = self.radius[idx]
-        keep = np.isfinite(centre) & (centre - r <= (centre + r).min(axis=1, keepdims=True))
-        candidates = np.where(keep, idx, -1)
+        candidates = np.where(np.isfinite(centre), idx, -1)   # (``among`` skips what cannot be nearest)
         return self.among(points, candidates if extra is None else np.concatenate([candidates, extra], axis=1))
 
     def _query(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
