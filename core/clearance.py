@@ -20,7 +20,7 @@ from scipy.spatial import cKDTree
 from .inlay import InlayLayout
 
 SAMPLES = (0.0, 0.25, 0.5, 0.75)  # positions along each rim edge where the gap is measured
-DEPTH_SAMPLES = (0.33, 0.67, 1.0)  # and depths below the surface, as shares of the shell's thickness
+DEPTH_SAMPLES = (0.25, 0.5, 0.75, 1.0)  # and depths below the surface, as shares of the shell's thickness (the wall's diagonals too)
 TARGET_SLACK = 0.01  # mm above the clearance that a measured point must reach
 
 
@@ -127,15 +127,40 @@ def cut_shells_with_clearance(steps: InlayLayout, clearance: float, depth: float
         margin = LocalMargin(radius=max(3 * h, 4 * clearance))
     layout = steps.cut(start, margin, first=True)
     gaps = rim_gaps(layout, depth, clearance)
+    last: tuple[cKDTree, np.ndarray, np.ndarray] | None = None   # the last round's short sites, gaps, heights
     for _ in range(rounds):
         short = gaps.gap < clearance + TARGET_SLACK
         if not short.any():
             break
-        sites = gaps.points[short]
-        margin.add(sites, clearance + 2 * TARGET_SLACK - gaps.gap[short])
+        sites, gap = gaps.points[short], gaps.gap[short]
+        heights = _secant_heights(sites, gap, clearance + 2 * TARGET_SLACK, last, margin.radius / 2)
+        margin.add(sites, heights)
+        last = (cKDTree(sites), gap, heights)
         layout = steps.cut(start, margin, first=True)
         gaps = rim_gaps(layout, depth, clearance, near=(sites, 1.5 * margin.radius))
     return layout, gaps, margin
+
+
+MIN_GAIN = 0.25  # the least gain (mm of gap per mm of margin) a secant step assumes: at most 4x the shortfall
+
+
+def _secant_heights(sites: np.ndarray, gap: np.ndarray, target: float,
+                    last: tuple[cKDTree, np.ndarray, np.ndarray] | None, radius: float) -> np.ndarray:
+    """(p,) mm of margin to add at short ``sites`` (p, 3) with ``gap`` (p,) mm: the shortfall to
+    ``target``, divided by the gain the last round's margin had there (its gap's rise per mm of
+    margin, at the nearest of its sites within ``radius``; between MIN_GAIN and 1). Where the
+    walls lean under the shell (a sharp bend) a mm of margin gains a fraction of a mm of gap, and
+    the plain shortfall would take many rounds to get there."""
+    shortfall = target - gap
+    if last is None:
+        return shortfall
+    tree, before, height = last
+    dist, idx = tree.query(sites, distance_upper_bound=radius, workers=-1)
+    seen = np.isfinite(dist)
+    gain = np.ones(len(sites))
+    i = idx[seen]
+    gain[seen] = np.clip((gap[seen] - before[i]) / np.maximum(height[i], 1e-9), MIN_GAIN, 1.0)
+    return shortfall / gain
 
 
 def wall_gaps(layout: InlayLayout, skeleton_vertices: np.ndarray, skeleton_faces: np.ndarray,
@@ -190,8 +215,11 @@ def gaps_below_shells(layout: InlayLayout, shell: float, clearance: float, keep:
     top lies ``miter x clearance`` deeper. Where the directions converge (a crease, a tight
     bend) the two sheets come nearer than the difference of their depths, so the gap is measured
     between the sheets as triangles (each sheet's vertices against the other's faces, both ways);
-    where it falls short, that vertex's mitre grows by the shortfall's ratio (and its neighbours'
-    a little, so the step stays smooth), up to MAX_GAP_MITER, for ``rounds`` rounds. Nowhere does
+    where it falls short of the clearance plus TARGET_SLACK, that vertex's mitre grows by the
+    shortfall over the gap's gain per unit of mitre (a secant step from its last two
+    measurements; its neighbours' grows a little, so the step stays smooth), aiming at the
+    clearance plus twice the slack (the sheets start there: a flat place is not short), up to
+    MAX_GAP_MITER, for ``rounds`` rounds. Nowhere does
     it grow past the room the surface leaves (``layout.limit``) less ``keep`` mm of skeleton under
     the step: there the gap stays short and is reported (``gap``, ``point``), not refused.
     ``start`` (k,): mitres found before for the first k vertices (an earlier cut of the same
@@ -200,7 +228,8 @@ def gaps_below_shells(layout: InlayLayout, shell: float, clearance: float, keep:
     from .distance import TriangleDistance
     from .solids import _averaging
 
-    miter = np.asarray(layout.miter, dtype=np.float64).copy()
+    target, enough = clearance + 2 * TARGET_SLACK, clearance + TARGET_SLACK   # what a growth aims at; what is short
+    miter = np.asarray(layout.miter, dtype=np.float64) * (target / max(clearance, 1e-9))  # flat: aims at the target
     room = np.maximum(miter, (np.asarray(layout.limit) - shell - keep) / max(clearance, 1e-9))  # (n,) the most it may grow
     if start is not None:
         k = min(len(start), len(miter))
@@ -215,7 +244,6 @@ def gaps_below_shells(layout: InlayLayout, shell: float, clearance: float, keep:
     bottom = layout.vertices + shell * layout.directions
     below = TriangleDistance(bottom[shell_faces], k=SLIVER_CANDIDATES)
     spread = _averaging(len(layout.vertices), layout.faces)
-    target = clearance + TARGET_SLACK
     over = shell_faces[np.isin(shell_faces, moving).all(axis=1)]  # the shells' bottom over the step
     slot = np.full(len(miter), -1)
     slot[moving] = np.arange(len(moving))
@@ -226,9 +254,13 @@ def gaps_below_shells(layout: InlayLayout, shell: float, clearance: float, keep:
            _distinct(_rows_in(near, np.flatnonzero(under), len(layout.faces)))]
     gap = np.full(len(moving), np.inf)
     check = np.ones(len(moving), dtype=bool)  # what to measure (again): all, then what moved
+    seen = np.full(len(moving), np.inf), np.zeros(len(moving))   # each vertex's gap and mitre measured before the last
+    last = np.zeros(len(moving))                                 # its mitre at the last measurement
     for _ in range(rounds + 1):
         top = layout.vertices + (shell + miter * clearance)[:, None] * layout.directions
         v = moving[check]
+        seen = np.where(check, gap, seen[0]), np.where(check, last, seen[1])
+        last = np.where(check, miter[moving], last)
         step_top = TriangleDistance(top[step_faces], k=SLIVER_CANDIDATES)
         gap[check] = np.minimum(below(top[v], extra=own[0][check]), step_top(bottom[v], extra=own[1][check]))
         # between the sheets' vertices the gap can dip lower (the sheets tilt against each other
@@ -246,11 +278,18 @@ def gaps_below_shells(layout: InlayLayout, shell: float, clearance: float, keep:
             d = other.among(probes.reshape(len(faces), 4, 3)[redo].reshape(-1, 3), candidates[side],
                             rows=np.repeat(np.flatnonzero(redo), 4))
             np.minimum.at(gap, ends[redo], d.reshape(-1, 4).min(axis=1)[:, None])
-        short = gap < target
+        short = gap < enough
         if not short.any() or _ == rounds:
             break
+        # each short vertex's mitre grows by its shortfall over the gap's gain per unit of mitre:
+        # the secant from its last measurement, or (first) the gap's share of the sheets' distance
+        m = miter[moving]
+        secant = np.isfinite(seen[0]) & (m > seen[1] + 1e-6)
+        gain = np.where(secant, (gap - seen[0]) / (clearance * np.where(secant, m - seen[1], 1.0)),
+                        np.maximum(gap, 0.05 * clearance) / (clearance * m))
+        gain = np.clip(gain, np.where(secant, MIN_GAIN, 0.0), 1.0)
         grow = np.ones(len(miter))
-        grow[moving[short]] = target / np.maximum(gap[short], 0.05 * clearance)
+        grow[moving[short]] = 1 + (target - gap[short]) / (clearance * gain[short] * m[short])
         grow = np.maximum(grow, spread @ grow)  # the neighbours move a little too
         before = miter
         miter = np.minimum(np.minimum(miter * grow, MAX_GAP_MITER), room)
