@@ -181,6 +181,7 @@ def wall_gaps(layout: InlayLayout, skeleton_vertices: np.ndarray, skeleton_faces
 
 GAP_ROUNDS = 6  # rounds of measuring the gap under the shells and deepening the step below
 SLIVER_CANDIDATES = 16  # triangles measured per point between the sheets (the steps' cuts leave slivers)
+PROBE_CANDIDATES = 8  # nearest triangle centres measured per probe (the faces touching its face are measured too)
 MAX_GAP_MITER = 4.0  # the clearance under a shell is lengthened at most this many times
 
 
@@ -244,37 +245,42 @@ def gaps_below_shells(layout: InlayLayout, shell: float, clearance: float, keep:
     bottom = layout.vertices + shell * layout.directions
     below = TriangleDistance(bottom[shell_faces], k=SLIVER_CANDIDATES)
     spread = _averaging(len(layout.vertices), layout.faces)
-    over = shell_faces[np.isin(shell_faces, moving).all(axis=1)]  # the shells' bottom over the step
     slot = np.full(len(miter), -1)
     slot[moving] = np.arange(len(moving))
     candidates: list[np.ndarray | None] = [None, None]  # the probes' triangles, found in the first round
-    # each vertex's own faces on the other sheet are candidates too (the nearest centres miss a large one)
-    near = _faces_near(layout.faces, len(layout.vertices), moving)
-    own = [_distinct(_rows_in(near, np.flatnonzero(layout.beyond[:, 0]), len(layout.faces))),
-           _distinct(_rows_in(near, np.flatnonzero(under), len(layout.faces)))]
+    # the faces near each vertex and each probed face on the other sheet are candidates too (the
+    # nearest centres miss a large triangle): a vertex's two rings (a cut vertex a hair away from
+    # another holds none of the faces the other does), the faces touching a probed face
+    shell_rows, step_rows = np.flatnonzero(layout.beyond[:, 0]), np.flatnonzero(under)
+    incidence = _incidence(layout.faces, len(layout.vertices))                      # (n, m)
+    ring = incidence[moving] @ incidence.T                                           # (moving, n)
+    sheets = [incidence[:, shell_rows], incidence[:, step_rows]]                     # (n, faces of each sheet)
+    own = [_padded_rows(ring @ sheet) for sheet in sheets]
+    over_rows = shell_rows[np.isin(shell_faces, moving).all(axis=1)]
+    touching = [_padded_rows(incidence.T[rows] @ sheet) for rows, sheet in ((step_rows, sheets[0]), (over_rows, sheets[1]))]
     gap = np.full(len(moving), np.inf)
     check = np.ones(len(moving), dtype=bool)  # what to measure (again): all, then what moved
     seen = np.full(len(moving), np.inf), np.zeros(len(moving))   # each vertex's gap and mitre measured before the last
     last = np.zeros(len(moving))                                 # its mitre at the last measurement
+    step_top: TriangleDistance | None = None                     # the step's top, as it moves
     for _ in range(rounds + 1):
         top = layout.vertices + (shell + miter * clearance)[:, None] * layout.directions
         v = moving[check]
         seen = np.where(check, gap, seen[0]), np.where(check, last, seen[1])
         last = np.where(check, miter[moving], last)
-        step_top = TriangleDistance(top[step_faces], k=SLIVER_CANDIDATES)
+        step_top = TriangleDistance(top[step_faces], k=SLIVER_CANDIDATES) if step_top is None else step_top.moved(top[step_faces])
         gap[check] = np.minimum(below(top[v], extra=own[0][check]), step_top(bottom[v], extra=own[1][check]))
         # between the sheets' vertices the gap can dip lower (the sheets tilt against each other
         # across a face): each face's centre and edge midpoints count for its corners too
-        for side, (faces, sheet, other) in enumerate(((step_faces, top, below), (over, bottom, step_top))):
+        for side, (faces, sheet, other) in enumerate(((step_faces, top, below), (layout.faces[over_rows], bottom, step_top))):
             ends = slot[faces]
             redo = check[ends].any(axis=1)
             corners = sheet[faces]                                                # (f, 3, 3)
             probes = np.concatenate([corners.mean(axis=1)[:, None], 0.5 * (corners + np.roll(corners, 1, axis=1))],
                                     axis=1).reshape(-1, 3)
             if candidates[side] is None:  # the sheets move little from round to round: keep the triangles
-                nearest = other.nearest_rows(probes).reshape(len(faces), -1)      # the probes' nearest centres
-                # (a corner's two rings hold every face that touches the face)
-                candidates[side] = np.concatenate([nearest, own[side][ends[:, 0]]], axis=1)
+                nearest = other.nearest_rows(probes, PROBE_CANDIDATES).reshape(len(faces), -1)      # the probes' nearest centres
+                candidates[side] = np.concatenate([nearest, touching[side]], axis=1)
             d = other.among(probes.reshape(len(faces), 4, 3)[redo].reshape(-1, 3), candidates[side],
                             rows=np.repeat(np.flatnonzero(redo), 4))
             np.minimum.at(gap, ends[redo], d.reshape(-1, 4).min(axis=1)[:, None])
@@ -303,35 +309,19 @@ def gaps_below_shells(layout: InlayLayout, shell: float, clearance: float, keep:
     return BelowGaps(miter, float(gap[worst]), layout.vertices[moving[worst]], vertex_gap)
 
 
-def _faces_near(faces: np.ndarray, n_vertices: int, vertices: np.ndarray) -> np.ndarray:
-    """(r, k) the faces (m, 3) that touch a vertex sharing a face with each of ``vertices`` (r,)
-    (two rings: a cut vertex a hair away from another holds none of the faces the other does),
-    -1 padding the rows."""
+def _incidence(faces: np.ndarray, n_vertices: int):
+    """(n, m) sparse: vertex i lies on face j."""
     from scipy.sparse import csr_matrix
 
     m = len(faces)
-    incidence = csr_matrix((np.ones(3 * m), (faces.ravel(), np.repeat(np.arange(m), 3))), shape=(n_vertices, m))
-    near = (incidence[vertices] @ incidence.T @ incidence).tocsr()
+    return csr_matrix((np.ones(3 * m), (faces.ravel(), np.repeat(np.arange(m), 3))), shape=(n_vertices, m))
+
+
+def _padded_rows(matrix) -> np.ndarray:
+    """(r, k) the column indices of each row's entries of a sparse (r, c) matrix, -1 padding."""
+    near = matrix.tocsr()
     counts = np.diff(near.indptr)
-    out = np.full((len(vertices), int(counts.max(initial=0))), -1, dtype=np.int64)
-    rows = np.repeat(np.arange(len(vertices)), counts)
+    out = np.full((near.shape[0], int(counts.max(initial=0))), -1, dtype=np.int64)
+    rows = np.repeat(np.arange(near.shape[0]), counts)
     out[rows, np.arange(len(near.indices)) - near.indptr[rows]] = near.indices
     return out
-
-
-def _distinct(rows: np.ndarray) -> np.ndarray:
-    """(r, k) indices (-1: none) with the repeats in each row dropped, as few columns as the
-    fullest row needs, -1 padding."""
-    out = np.sort(rows, axis=1)
-    out[:, 1:][out[:, 1:] == out[:, :-1]] = -1
-    out = -np.sort(-out, axis=1)                                     # -1s last
-    return out[:, :int((out >= 0).sum(axis=1).max(initial=0))]
-
-
-def _rows_in(faces: np.ndarray, subset: np.ndarray, m: int) -> np.ndarray:
-    """``faces`` (r, k) face indices (-1: none) as rows of the triangle set made of the faces
-    ``subset`` (ascending indices into m faces); -1 where a face is not in it."""
-    row = np.full(m + 1, -1, dtype=np.int64)
-    row[subset] = np.arange(len(subset))
-    return row[faces]
-

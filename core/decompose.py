@@ -190,10 +190,7 @@ def _decompose_measured(tess: Tessellation, params: DecomposeParams, backend,
         crowded = None if crowded is None else crowded[:shared]
         miter = None if below is None else below.miter[:shared]
         lap("layout")
-        say(0.5, "building the shells")
-        shells = shell_parts(layout, params, tess.n_cells)
-        lap("shells")
-        say(0.7, "building the skeleton")
+        say(0.6, "building the skeleton")
         whole = skeleton_part(layout, params)
         walls = wall_gaps(layout, whole.vertices, whole.faces, params.shell)
         gap = min(walls.at_surface, walls.at_depth)
@@ -204,6 +201,9 @@ def _decompose_measured(tess: Tessellation, params: DecomposeParams, backend,
         # the finished steps moved the wall: move the shells' edge in where they did, and again
         margin.add(walls.points[short], 1.5 * (params.clearance - walls.gap[short]) + 2 * TARGET_SLACK)
     _refuse_short(walls, params, floor=FLOOR_SHARE * params.clearance)  # a little short: reported, not refused
+    say(0.8, "building the shells")
+    shells = shell_parts(layout, params, tess.n_cells)
+    lap("shells")
     side_point = walls.points[int(np.argmin(walls.gap))] if len(walls.gap) else None
     skeleton = _split_components(whole)
     say(0.9, "checking the gaps between the parts")

@@ -176,13 +176,24 @@ class TriangleDistance:
     def __init__(self, triangles: np.ndarray, k: int = 8) -> None:
         from scipy.spatial import cKDTree
 
+        self._place(triangles)
+        self.tree = cKDTree(self.centres) if len(self.tri) else None
+        self.k = min(k, len(self.tri))
+
+    def _place(self, triangles: np.ndarray) -> None:
         self.tri = np.asarray(triangles, dtype=np.float64)
         self.centres = centres = self.tri.mean(axis=1)
         self.radius = np.linalg.norm(self.tri - centres[:, None], axis=2).max(axis=1) if len(self.tri) else np.zeros(0)
         n = np.cross(self.tri[:, 1] - self.tri[:, 0], self.tri[:, 2] - self.tri[:, 0]) if len(self.tri) else np.zeros((0, 3))
         self.normals = n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
-        self.tree = cKDTree(centres) if len(self.tri) else None
-        self.k = min(k, len(self.tri))
+
+    def moved(self, triangles: np.ndarray) -> "TriangleDistance":
+        """The same triangles (m, 3, 3) moved a little: measured where they are, candidates still
+        found among their first centres (a sheet offset again between rounds)."""
+        out = TriangleDistance.__new__(TriangleDistance)
+        out.tree, out.k = self.tree, self.k
+        out._place(triangles)
+        return out
 
     def __call__(self, points: np.ndarray, directions: np.ndarray | None = None,
                  facing: Callable[[np.ndarray], np.ndarray] | None = None,
@@ -202,17 +213,17 @@ class TriangleDistance:
         candidates = np.where(np.isfinite(centre), idx, -1)   # (``among`` skips what cannot be nearest)
         return self.among(points, candidates if extra is None else np.concatenate([candidates, extra], axis=1))
 
-    def _query(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        centre, idx = self.tree.query(points, k=self.k, workers=-1)
+    def _query(self, points: np.ndarray, k: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+        centre, idx = self.tree.query(points, k=min(k or self.k, len(self.tri)), workers=-1)
         return np.asarray(centre).reshape(len(points), -1), np.asarray(idx).reshape(len(points), -1)
 
-    def nearest_rows(self, points: np.ndarray) -> np.ndarray:
-        """(p, k) the triangles whose centres lie nearest each point (p, 3): candidates for
-        ``among`` while the points move little."""
+    def nearest_rows(self, points: np.ndarray, k: int | None = None) -> np.ndarray:
+        """(p, k) the ``k`` (default: this set's k) triangles whose centres lie nearest each point
+        (p, 3): candidates for ``among`` while the points move little."""
         points = np.asarray(points, dtype=np.float64)
         if self.tree is None or len(points) == 0:
             return np.full((len(points), 0), -1, dtype=np.int64)
-        return self._query(points)[1]
+        return self._query(points, k)[1]
 
     def among(self, points: np.ndarray, candidates: np.ndarray, rows: np.ndarray | None = None) -> np.ndarray:
         """(p,) distance of each point (p, 3) to the nearest of its candidates: row ``rows[i]`` (by
