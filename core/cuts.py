@@ -359,8 +359,9 @@ def apply_cuts_file(tess: Tessellation, arms: list[Arm], planes: list[CutPlane],
     return out
 
 
-def split_skeleton(skeleton: list[Part], planes: list[CutPlane], half_width: float, depth: float) -> list[Part]:
-    """Cut the skeleton at the enabled planes: each removes a slab CUT_GAP thick, ``half_width``
+def split_skeleton(skeleton: list[Part], planes: list[CutPlane], half_width: float, depth: float,
+                   gap: float = CUT_GAP) -> list[Part]:
+    """Cut the skeleton at the enabled planes: each removes a slab ``gap`` mm thick, ``half_width``
     mm to each side of the arm and from above the surface to below ``depth`` mm, and the pieces
     become parts (largest first)."""
     import manifold3d as m3d
@@ -369,7 +370,7 @@ def split_skeleton(skeleton: list[Part], planes: list[CutPlane], half_width: flo
     for p in planes:
         if not p.enabled:
             continue
-        box = m3d.Manifold.cube([2 * half_width, depth + 4.0, CUT_GAP], center=True)
+        box = m3d.Manifold.cube([2 * half_width, depth + 4.0, gap], center=True)
         box = box.translate([0.0, -depth / 2, 0.0])  # from 2 mm above the surface to 2 mm below the depth
         frame = p.frame()
         tools.append(box.transform(frame[:3, :4]))

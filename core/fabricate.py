@@ -152,6 +152,29 @@ class _Clock:
         self.last = now
 
 
+WIDEN = 1.5  # a cut's slab that leaves its arm joined (it crosses the arm obliquely, or the steps under
+# the shells widen the arm near a junction) is tried again this much wider, and WIDEN_GAP mm thicker
+WIDEN_GAP = 0.04  # (the first slab's faces are then not coplanar with the second's: no slivers)
+
+
+def _joined_across(planes: list[CutPlane], sides: list) -> np.ndarray:
+    """(planes,) bool: enabled cuts whose two sides are not two different pieces."""
+    return np.array([p.enabled and (s is None or s[0] < 0 or s[0] == s[1]) for p, s in zip(planes, sides)], dtype=bool)
+
+
+def _widen_cuts(pieces: list[Part], mans: list, joined: list[int], planes: list[CutPlane], half_width: float,
+                depth: float) -> tuple[list[Part], list]:
+    """The pieces with those numbered ``joined`` cut again at ``planes`` (the cuts that left them
+    joined) with slabs ``half_width`` mm to each side (only those pieces: a wider slab must not
+    notch a neighbour it does not split), each slab WIDEN_GAP thicker than the first; pieces
+    renumbered, largest first, with their manifolds."""
+    again = sorted(set(joined))
+    kept = [(p, m) for j, (p, m) in enumerate(zip(pieces, mans)) if j not in again]
+    recut = split_skeleton([pieces[j] for j in again], planes, half_width, depth, CUT_GAP + WIDEN_GAP)
+    both = sorted(kept + [(p, _manifold(p)) for p in recut], key=lambda pm: -pm[0].volume)
+    return [replace(p, name=f"junction_{k:03d}") for k, (p, _) in enumerate(both)], [m for _, m in both]
+
+
 def cut_skeleton(dec: Decomposition, params: FabricateParams) -> CutSkeleton:
     """Stage 1: cut planes across the skeleton's arms, chosen by ``params.cuts`` (and adjusted by
     ``params.adjust``), and the skeleton split at the enabled ones. Uses cuts, adjust and (for
@@ -178,7 +201,13 @@ def cut_skeleton(dec: Decomposition, params: FabricateParams) -> CutSkeleton:
         pieces = split_skeleton(dec.skeleton, enabled, half_width, dp.depth)
         mans = [_manifold(q) for q in pieces]
         sides = [_sides(mans, p, dp) if p.enabled else None for p in enabled]
-        newly = np.array([p.enabled and (s is None or s[0] < 0 or s[0] == s[1]) for p, s in zip(enabled, sides)])
+        newly = _joined_across(enabled, sides)
+        if newly.any():  # once more, WIDEN times wider, on the pieces those cuts left joined
+            pieces, mans = _widen_cuts(pieces, mans, [s[0] for s, bad in zip(sides, newly) if bad and s[0] >= 0],
+                                       [replace(p, enabled=bool(bad)) for p, bad in zip(enabled, newly)],
+                                       WIDEN * half_width, dp.depth)
+            sides = [_sides(mans, p, dp) if p.enabled else None for p in enabled]
+            newly = _joined_across(enabled, sides)
         if params.cuts != "fit" or not (newly & ~failed).any():
             break
         failed |= newly

@@ -160,3 +160,36 @@ def test_cli_refuses_bad_input_before_work(tmp_path):
                        (["--cuts", str(tmp_path / "missing.json")], "cuts")):
         code, _, stderr = run_cli(["-q", "fabricate", "default", "--cells", "8", "-o", str(tmp_path / "x"), *argv])
         assert code == 2 and word in stderr, stderr
+
+
+def test_a_cut_too_narrow_for_its_arm_is_widened_on_that_piece_only():
+    """A bar 24 mm wide and a slab 8 mm to each side of the cut leave it joined; the second try,
+    1.5x wider on the joined piece only, splits it into two closed pieces (no slivers where the
+    two slabs meet), and a piece the first slab did not touch is kept as it was."""
+    import trimesh as tm
+
+    from core.cuts import CutPlane, split_skeleton
+    from core.fabricate import WIDEN, _joined_across, _manifold, _sides, _widen_cuts
+    from core.parts import DecomposeParams, Part
+
+    def bar(x0: float) -> Part:
+        box = tm.creation.box(extents=[24.0, 3.0, 40.0])
+        box.apply_translation([x0, -1.5, 0.0])
+        return Part("skeleton", np.asarray(box.vertices, float), np.asarray(box.faces), -1, float(box.volume))
+
+    plane = CutPlane(arm=0, cells=(0, 1), origin=(0.0, 0.0, 0.0), normal=(0.0, 0.0, 1.0), up=(0.0, 1.0, 0.0))
+    dp = DecomposeParams()
+    pieces = split_skeleton([bar(0.0), bar(100.0)], [plane], half_width=8.0, depth=3.0)
+    mans = [_manifold(p) for p in pieces]
+    sides = [_sides(mans, plane, dp)]
+    assert len(pieces) == 2 and _joined_across([plane], sides).all()
+    joined = sides[0][0]
+    untouched = pieces[1 - joined]
+    pieces, mans = _widen_cuts(pieces, mans, [joined], [plane], WIDEN * 8.0, 3.0)
+    assert len(pieces) == 3 and not _joined_across([plane], [_sides(mans, plane, dp)]).any()
+    for p in pieces:
+        assert check_solid(p.vertices, p.faces).ok, p.name
+        mesh = tm.Trimesh(p.vertices.astype(np.float32), p.faces)   # as an STL reader sees it
+        assert mesh.is_watertight and mesh.is_winding_consistent, p.name
+    assert any(np.array_equal(p.vertices, untouched.vertices) for p in pieces)
+    assert sum(p.volume for p in pieces) == pytest.approx(2 * 24 * 3 * 40 - 24 * 3 * 0.14, rel=1e-3)
