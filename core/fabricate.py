@@ -64,12 +64,14 @@ class FabricateParams:
 class CutRecord:
     """What became of one cut: its plane, the two parts it separates (names), the connector's
     outcome ('joined', or why not) and, when joined, the connector's (4, 4) frame (its seat on
-    the cut face's inner edge; see core.connectors.cut_frame)."""
+    the cut face's inner edge; see core.connectors.cut_frame); slab: (half width, thickness) mm
+    of the slab an enabled cut removed (wider where the first one left the arm joined)."""
 
     plane: CutPlane
     parts: tuple[str, str] | None = None
     connector: str = ""
     connector_frame: np.ndarray | None = None
+    slab: tuple[float, float] | None = None
 
 
 @dataclass
@@ -202,6 +204,7 @@ def cut_skeleton(dec: Decomposition, params: FabricateParams) -> CutSkeleton:
         mans = [_manifold(q) for q in pieces]
         sides = [_sides(mans, p, dp) if p.enabled else None for p in enabled]
         newly = _joined_across(enabled, sides)
+        widened = newly.copy()
         if newly.any():  # once more, WIDEN times wider, on the pieces those cuts left joined
             pieces, mans = _widen_cuts(pieces, mans, [s[0] for s, bad in zip(sides, newly) if bad and s[0] >= 0],
                                        [replace(p, enabled=bool(bad)) for p, bad in zip(enabled, newly)],
@@ -212,8 +215,9 @@ def cut_skeleton(dec: Decomposition, params: FabricateParams) -> CutSkeleton:
             break
         failed |= newly
     records = []
-    for p, arm, ok, side in zip(enabled, arms, cuttable, sides):
-        rec = CutRecord(p)
+    for p, arm, ok, side, wide in zip(enabled, arms, cuttable, sides, widened):
+        rec = CutRecord(p, slab=((WIDEN * half_width, CUT_GAP + WIDEN_GAP) if wide else (half_width, CUT_GAP))
+                        if p.enabled else None)
         if not ok:
             rec.connector = (f"not cut: the arm is {arm.length:.1f} mm long, shorter than the {2 * half_width:.1f} mm "
                              "a cut and its connectors need")

@@ -15,10 +15,10 @@ m3d = pytest.importorskip("manifold3d", reason="fabrication needs manifold3d (pi
 pytest.importorskip("pyamg", reason="spectral labels need pyamg (pip install pyamg)")
 pytest.importorskip("cadquery", reason="connectors are built with cadquery (pip install cadquery)")
 
-from core.cuts import read_cuts  # noqa: E402
+from core.cuts import CUT_GAP, read_cuts  # noqa: E402
 from core.decompose import decompose  # noqa: E402
 from core.errors import ParameterError  # noqa: E402
-from core.fabricate import FabricateParams, fabricate, label_numbers  # noqa: E402
+from core.fabricate import WIDEN, WIDEN_GAP, FabricateParams, fabricate, label_numbers  # noqa: E402
 from core.models import default_model  # noqa: E402
 from core.packing import check_packing  # noqa: E402
 from core.solids import check_solid  # noqa: E402
@@ -52,6 +52,8 @@ def test_every_cut_has_its_connector_or_a_reason(fab):
     assert joined, [c.connector for c in enabled][:5]
     for c in joined:
         assert c.parts and c.parts[0] != c.parts[1]
+    first = fab.cut_half_width   # every enabled cut says which slab it took: the first or a wider one
+    assert all(c.slab in ((first, CUT_GAP), (WIDEN * first, CUT_GAP + WIDEN_GAP)) for c in enabled)
 
 
 def test_labels_are_unique_and_neighbours_match(fab):

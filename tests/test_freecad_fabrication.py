@@ -556,7 +556,9 @@ def run():
         moved = [c for c in cuts_group.Group if c.Cells == cells]
         if moved:
             f0, f1 = np.array(frame0).reshape(4, 4), np.array(moved[0].CutFrame).reshape(4, 4)
-            result["after_move"]["shift"] = float(np.dot(f1[:3, 3] - f0[:3, 3], f0[:3, 2]))
+            step = f1[:3, 3] - f0[:3, 3]   # (a curved arm turns the plane: its distance, and forward)
+            result["after_move"]["shift"] = float(np.linalg.norm(step))
+            result["after_move"]["forward"] = float(np.dot(step, f0[:3, 2]))
         result["undo_after_move"] = list(doc.UndoNames)
 
         # delete the fabrication in the tree: its generated parts go with it
@@ -653,7 +655,7 @@ def test_gui_commands_decompose_fabricate_export(tmp_path: Path):
     after = result["after_move"]
     assert after["panel_closed"] and after["runs"] == 1 and after["status"].startswith("ok: "), after
     assert len(after["adjustments"]) == 1 and float(after["adjustments"][0].split()[1]) == pytest.approx(2.0), after
-    assert 1.0 <= after["shift"] <= 3.0, f"the cut moved {after['shift']} mm along its arm"
+    assert 1.0 <= after["shift"] <= 3.0 and after["forward"] > 0, f"the cut moved {after['shift']} mm along its arm"
     assert "Tessera Move cut plane" in result["undo_after_move"]
 
     # Delete in the GUI takes the generated parts along, keeps the decomposition

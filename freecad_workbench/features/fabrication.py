@@ -354,7 +354,8 @@ def cut_plane_children(records, half_width: float, depth: float) -> list:
         if not rec.plane.enabled:
             continue
         frame = rec.plane.frame()
-        text = cut_slab_brep(frame, half_width, depth, CUT_GAP)
+        width, gap = rec.slab or (half_width, CUT_GAP)   # (a cut made again wider has its own)
+        text = cut_slab_brep(frame, width, depth, gap)
         info = {"CutIndex": int(i), "Cells": f"{rec.plane.cells[0]}-{rec.plane.cells[1]}",
                 "Outcome": rec.connector or "cut",
                 "Parts": " ".join(str(p) for p in (rec.parts or ())),
