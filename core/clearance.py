@@ -114,19 +114,20 @@ class LocalMargin:
 
 
 def cut_shells_with_clearance(steps: InlayLayout, clearance: float, depth: float, start: float,
-                              rounds: int = 6, margin: LocalMargin | None = None
+                              rounds: int = 6, margin: LocalMargin | None = None, moved: np.ndarray | None = None
                               ) -> tuple[InlayLayout, RimGaps, LocalMargin]:
     """Cut the shells' edge into ``steps`` (a layout with the steps' offsets) at ``start`` mm,
     then locally further in until every measured rim point is ``clearance`` away (see the
-    module docstring); ``margin``: one to start from (a later round's, see :func:`wall_gaps`).
-    Returns the layout (shell column first), the last measurement and the margin used; the
-    caller decides what a remaining shortfall means."""
+    module docstring); ``margin``: one to start from (a later round's, see :func:`wall_gaps`),
+    ``moved`` (s, 3): the sites its last addition moved (the rim is measured only near them:
+    elsewhere the cut is what was measured before). Returns the layout (shell column first), the
+    last measurement and the margin used; the caller decides what a remaining shortfall means."""
     if margin is None:
         edges = steps.vertices[steps.faces]
         h = float(np.median(np.linalg.norm(edges[:, 0] - edges[:, 1], axis=1)))
         margin = LocalMargin(radius=max(3 * h, 4 * clearance))
     layout = steps.cut(start, margin, first=True)
-    gaps = rim_gaps(layout, depth, clearance)
+    gaps = rim_gaps(layout, depth, clearance, near=None if moved is None else (moved, 1.5 * margin.radius))
     last: tuple[cKDTree, np.ndarray, np.ndarray] | None = None   # the last round's short sites, gaps, heights
     for _ in range(rounds):
         short = gaps.gap < clearance + TARGET_SLACK

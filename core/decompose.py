@@ -182,9 +182,9 @@ def _decompose_measured(tess: Tessellation, params: DecomposeParams, backend,
     lap("retraction")
     say(0.35, "cutting the inlay layout")
     steps, inlays, floored = _steps_layout(tess, retraction, params)
-    margin, crowded, miter = None, None, None
+    margin, crowded, miter, moved = None, None, None, None
     for final in range(FINAL_ROUNDS + 1):
-        layout, offset, gap, margin = _layout_with_clearance(steps, params, inlays, floored, margin)
+        layout, offset, gap, margin = _layout_with_clearance(steps, params, inlays, floored, margin, moved)
         layout, below, crowded = _fit_steps(layout, params, crowded, miter)
         shared = len(steps.vertices)  # the vertices every round's cut keeps (with their numbers)
         crowded = None if crowded is None else crowded[:shared]
@@ -199,15 +199,17 @@ def _decompose_measured(tess: Tessellation, params: DecomposeParams, backend,
         if walls.gap.min(initial=np.inf) >= params.clearance - GAP_TOLERANCE / 2 or final == FINAL_ROUNDS:
             break
         # the finished steps moved the wall: move the shells' edge in where they did, and again
-        margin.add(walls.points[short], 1.5 * (params.clearance - walls.gap[short]) + 2 * TARGET_SLACK)
+        moved = walls.points[short]
+        margin.add(moved, 1.5 * (params.clearance - walls.gap[short]) + 2 * TARGET_SLACK)
     _refuse_short(walls, params, floor=FLOOR_SHARE * params.clearance)  # a little short: reported, not refused
     say(0.8, "building the shells")
     shells = shell_parts(layout, params, tess.n_cells)
     lap("shells")
     side_point = walls.points[int(np.argmin(walls.gap))] if len(walls.gap) else None
-    skeleton = _split_components(whole)
+    frame = _manifold(whole)
+    skeleton = _split_components(whole, frame)
     say(0.9, "checking the gaps between the parts")
-    exact = _exact_gap(shells, whole, params)
+    exact = _exact_gap(shells, frame, params)
     lap("gap check")
     say(1.0, "done")
     return Decomposition(tess, params, retraction, layout, shells, skeleton, offset, gap, timings,
@@ -216,22 +218,24 @@ def _decompose_measured(tess: Tessellation, params: DecomposeParams, backend,
                          exact_gap=exact, inlays=inlays, floored=floored)
 
 
-def _exact_gap(shells: list[Part], skeleton: Part, params: DecomposeParams) -> float:
+def _manifold(part: Part):
+    """The part as a manifold3d Manifold (float32 vertices)."""
+    import manifold3d as m3d
+
+    return m3d.Manifold(m3d.Mesh(vert_properties=part.vertices.astype(np.float32), tri_verts=part.faces.astype(np.uint32)))
+
+
+def _exact_gap(shells: list[Part], frame, params: DecomposeParams) -> float:
     """The smallest gap (mm) between any shell and the skeleton, exact (manifold3d ``min_gap``,
     searched up to the clearance: a larger gap reads as the clearance). A shell nearer the
     skeleton than FLOOR_SHARE of the clearance (touching or overlapping it: a crease the sampled
-    measurements missed) is refused by name."""
+    measurements missed) is refused by name. ``frame``: the skeleton's Manifold."""
     import manifold3d as m3d
 
-    def manifold(part: Part):
-        return m3d.Manifold(m3d.Mesh(vert_properties=part.vertices.astype(np.float32),
-                                     tri_verts=part.faces.astype(np.uint32)))
-
-    frame = manifold(skeleton)
     search = float(params.clearance)
-    gap = float(m3d.Manifold.compose([manifold(p) for p in shells]).min_gap(frame, search)) if shells else search
+    gap = float(m3d.Manifold.compose([_manifold(p) for p in shells]).min_gap(frame, search)) if shells else search
     if gap < FLOOR_SHARE * params.clearance:
-        worst = min(shells, key=lambda p: manifold(p).min_gap(frame, search))
+        worst = min(shells, key=lambda p: _manifold(p).min_gap(frame, search))
         lo, hi = worst.vertices.min(axis=0), worst.vertices.max(axis=0)
         raise TesseraError(f"{worst.name} comes within {gap:.2f} mm of the skeleton (the clearance is "
                            f"{params.clearance:g} mm) somewhere in ({lo[0]:.0f}..{hi[0]:.0f}, {lo[1]:.0f}..{hi[1]:.0f}, "
@@ -312,13 +316,15 @@ FLOOR_SCALE = 1e6  # the factor on a floored cell's deepest offset (beyond any p
 
 
 def _layout_with_clearance(steps: InlayLayout, params: DecomposeParams, inlays: np.ndarray, floored: np.ndarray,
-                           margin: LocalMargin | None = None) -> tuple[InlayLayout, float, float, LocalMargin]:
+                           margin: LocalMargin | None = None, moved: np.ndarray | None = None
+                           ) -> tuple[InlayLayout, float, float, LocalMargin]:
     """Cut the shells' edge into the steps' layout with its clearance (``core.clearance``),
-    starting from ``margin``. Returns the layout (shells' column first), the largest shell
+    starting from ``margin`` (whose last addition moved the rim near the sites ``moved``). Returns the layout (shells' column first), the largest shell
     offset used (mm), the smallest gap measured between shells and skeleton wall (mm) and the
     margin; a gap that stays short of the clearance is refused, saying where."""
     start = params.offsets()[0]
-    layout, gaps, margin = cut_shells_with_clearance(steps, params.clearance, params.shell, start, margin=margin)
+    layout, gaps, margin = cut_shells_with_clearance(steps, params.clearance, params.shell, start, margin=margin,
+                                                     moved=moved)
     gap = min(gaps.at_surface, gaps.at_depth)
     _refuse_short(gaps, params, floor=FLOOR_SHARE * params.clearance)  # the finished parts are measured again
     rim = np.unique(layout.rim_edges(0))
@@ -346,12 +352,9 @@ def _refuse_short(gaps, params: DecomposeParams, floor: float | None = None) -> 
                            "or use a smaller --shell")
 
 
-def _split_components(skeleton: Part) -> list[Part]:
-    """One part per connected piece of the skeleton (a model in several pieces has several)."""
-    import manifold3d as m3d
-
-    man = m3d.Manifold(m3d.Mesh(vert_properties=skeleton.vertices.astype(np.float32),
-                                tri_verts=skeleton.faces.astype(np.uint32)))
+def _split_components(skeleton: Part, man) -> list[Part]:
+    """One part per connected piece of the skeleton (a model in several pieces has several);
+    ``man``: its Manifold."""
     pieces = sorted(man.decompose(), key=lambda m: -m.volume())
     if len(pieces) <= 1:
         return [skeleton]

@@ -240,10 +240,12 @@ def step_retreat(layout: InlayLayout, params: DecomposeParams, fails: np.ndarray
 
 
 def _face_components(faces: np.ndarray, n_vertices: int) -> np.ndarray:
-    """(m,) the connected piece of each face (faces sharing a vertex are connected)."""
-    inc = sp.csr_matrix((np.ones(faces.size), (np.repeat(np.arange(len(faces)), 3), faces.ravel())),
-                        shape=(len(faces), n_vertices))
-    return connected_components(inc @ inc.T, directed=False)[1]
+    """(m,) the connected piece of each face (faces sharing a vertex are connected), numbered 0, 1, ..."""
+    if not len(faces):
+        return np.zeros(0, dtype=np.int64)
+    graph = sp.coo_matrix((np.ones(2 * len(faces)), (faces[:, :2].ravel(), faces[:, 1:].ravel())),
+                          shape=(n_vertices, n_vertices))   # two edges join a face's three corners
+    return np.unique(connected_components(graph, directed=False)[1][faces[:, 0]], return_inverse=True)[1].ravel()
 
 
 WALL_ROOM = 0.95  # share of the room at the border that the inlay wall's foot may take
