@@ -231,7 +231,7 @@ def gaps_below_shells(layout: InlayLayout, shell: float, clearance: float, keep:
     from .solids import _averaging
 
     target, enough = clearance + 2 * TARGET_SLACK, clearance + TARGET_SLACK   # what a growth aims at; what is short
-    miter = np.asarray(layout.miter, dtype=np.float64) * (target / max(clearance, 1e-9))  # flat: aims at the target
+    miter = starting_miter(layout.miter, clearance)
     room = np.maximum(miter, (np.asarray(layout.limit) - shell - keep) / max(clearance, 1e-9))  # (n,) the most it may grow
     if start is not None:
         k = min(len(start), len(miter))
@@ -308,6 +308,12 @@ def gaps_below_shells(layout: InlayLayout, shell: float, clearance: float, keep:
     vertex_gap = np.full(len(miter), np.inf)
     vertex_gap[moving] = gap
     return BelowGaps(miter, float(gap[worst]), layout.vertices[moving[worst]], vertex_gap)
+
+
+def starting_miter(miter: np.ndarray, clearance: float) -> np.ndarray:
+    """(n,) the mitres :func:`gaps_below_shells` starts from: ``miter`` (n,) scaled so that a flat
+    place aims at the clearance plus twice TARGET_SLACK (it is then not short)."""
+    return np.asarray(miter, dtype=np.float64) * ((clearance + 2 * TARGET_SLACK) / max(clearance, 1e-9))
 
 
 def _incidence(faces: np.ndarray, n_vertices: int):

@@ -15,7 +15,8 @@ import numpy as np
 
 from .errors import ParameterError, TesseraError
 from .distance import measuring_on
-from .clearance import TARGET_SLACK, BelowGaps, LocalMargin, cut_shells_with_clearance, gaps_below_shells, wall_gaps
+from .clearance import (TARGET_SLACK, BelowGaps, LocalMargin, cut_shells_with_clearance, gaps_below_shells,
+                        starting_miter, wall_gaps)
 from .inlay import InlayLayout, SurfaceOffsets, inlay_layout
 from .parts import DecomposeParams, Part, shell_parts, skeleton_part, step_retreat, steps_misfit
 from .reversal import Retraction, border_distance, cell_depth, retract
@@ -27,7 +28,8 @@ MIN_OPENING = 1.0  # mm: the opening left in a cell's skeleton under its shell, 
 # (a cell too small for it is floored: its deepest step closes the cell, and is at least this wide)
 MIN_UNDER_SHELL = 0.25  # mm: how far the first step must reach under the shell's edge in a small cell
 GAP_TOLERANCE = 0.01  # mm below the clearance that a measured gap may stay before the shells are refused
-FINAL_ROUNDS = 1  # rounds of moving the shells' edge after measuring it against the finished skeleton
+FINAL_ROUNDS = 2  # rounds of moving the shells' edge after measuring it against the finished skeleton (while short)
+FINAL_GAIN = 1.5  # times the shortfall that such a round moves the edge (2 overshot at the bunny's ear: 0.38, then 0.37 mm)
 KEEP_UNDER_STEP = 0.5  # share of a step's rise the skeleton keeps under the step below a shell, where room is short
 FLOOR_SHARE = 0.5  # a finished side gap below this share of the clearance is refused; above, reported
 
@@ -200,7 +202,7 @@ def _decompose_measured(tess: Tessellation, params: DecomposeParams, backend,
             break
         # the finished steps moved the wall: move the shells' edge in where they did, and again
         moved = walls.points[short]
-        margin.add(moved, 1.5 * (params.clearance - walls.gap[short]) + 2 * TARGET_SLACK)
+        margin.add(moved, FINAL_GAIN * (params.clearance - walls.gap[short]) + 2 * TARGET_SLACK)
     _refuse_short(walls, params, floor=FLOOR_SHARE * params.clearance)  # a little short: reported, not refused
     say(0.8, "building the shells")
     shells = shell_parts(layout, params, tess.n_cells)
@@ -257,12 +259,16 @@ def _fit_steps(layout: InlayLayout, params: DecomposeParams, crowded: np.ndarray
         return layout, None, None
     keep = KEEP_UNDER_STEP * params.rise
     t, c = params.shell, params.clearance
-    fails = steps_misfit(layout, params, keep, crowd=t + FLOOR_SHARE * c, clear=t + c - GAP_TOLERANCE, known=crowded)
+    crowd, clear = t + FLOOR_SHARE * c, c - GAP_TOLERANCE
+    fails = steps_misfit(layout, params, keep, crowd=crowd, clear=clear, known=crowded)
     layout = replace(layout, retreat=step_retreat(layout, params, fails))
     below = gaps_below_shells(layout, params.shell, params.clearance, keep=keep, start=miter)
+    grown = below.miter > starting_miter(layout.miter, c) + 1e-9
     layout = replace(layout, miter=below.miter)  # the step under the shells, deepened where measured short
+    # a deeper step moves the levels below it along converging directions: measured again there
+    fails = fails | steps_misfit(layout, params, keep, crowd=crowd, clear=clear, only=grown)
     short = below.vertex_gap < params.clearance - GAP_TOLERANCE
-    if short.any():
+    if short.any() or grown.any():
         layout = replace(layout, retreat=step_retreat(layout, params, fails | short))
         gone = np.ones(len(layout.vertices), dtype=bool)
         gone[np.unique(layout.faces[layout.footprint(1) & (layout.cell >= 0)])] = False

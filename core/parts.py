@@ -182,18 +182,21 @@ def skeleton_depths(layout: InlayLayout, params: DecomposeParams) -> tuple[np.nd
 
 
 def steps_misfit(layout: InlayLayout, params: DecomposeParams, keep: float, crowd: float, clear: float,
-                 known: np.ndarray | None = None) -> np.ndarray:
+                 known: np.ndarray | None = None, only: np.ndarray | None = None) -> np.ndarray:
     """(n,) bool: the vertices inside a cell where the steps do not fit.
 
     A vertex holds the steps when the surface lets it be offset (``layout.limit``) past the
     shell, its mitred clearance and ``keep`` mm of step, and when its step copies stay clear of
     all shells' outer surface: the first step's top ``crowd`` mm (more than the shell's
     thickness; what comes nearer than the clearance there, ``clearance.gaps_below_shells``
-    measures and mends), the skeleton's bottom ``clear`` mm (the thickness and the clearance).
+    measures and mends), every level below it (the lower treads and the bottom) ``clear`` mm
+    from all shells' bottom (where the directions converge, a deeper level can come nearer a
+    shell than the first step's top).
     Across a convex crease inside one cell the steps under one face would otherwise run into
     the shell of the other. ``known`` (k,)
     bool: that last test's answer for the first k vertices, measured before (on a layout
     whose shells were no smaller: the vertices of a layout keep their numbers when it is cut).
+    ``only`` (n,) bool: measure only these vertices (the others pass).
     """
     from .distance import TriangleDistance
 
@@ -207,10 +210,27 @@ def steps_misfit(layout: InlayLayout, params: DecomposeParams, keep: float, crow
     if known is not None:
         fails[:len(known)] |= known & inside[:len(known)]
         check = check[check >= len(known)]
-    shells = TriangleDistance(layout.vertices[layout.faces[layout.beyond[:, 0]]], k=8)
-    for j, near in ((1, crowd), (depths.shape[1] - 1, clear)):
-        fails[check[shells(layout.vertices[check] + layout.directions[check] * depths[check, j][:, None]) < near]] = True
+    if only is not None:
+        fails &= only
+        check = check[only[check]]
+    faces = layout.faces[layout.beyond[:, 0]]
+    outer = TriangleDistance(layout.vertices[faces], k=8)
+    bottom = TriangleDistance((layout.vertices + t * layout.directions)[faces], k=32)
+    def at(depth: np.ndarray) -> np.ndarray:
+        return layout.vertices[check] + layout.directions[check] * depth[:, None]
+
+    fails[check[outer(at(depths[check, 1])) < crowd]] = True
+    # each lower level, and on the way up to the one above (a riser's edge), against the triangles
+    # nearest the middle of the vertex's span
+    rows = bottom.nearest_rows(at(0.5 * (depths[check, 1] + depths[check, -1])))
+    for j in range(2, depths.shape[1]):
+        for share in RISER_SAMPLES:
+            points = at(depths[check, j] + share * (depths[check, j - 1] - depths[check, j]))
+            fails[check[bottom.among(points, rows) < clear]] = True
     return fails
+
+
+RISER_SAMPLES = (0.0, 0.25, 0.5, 0.75)  # where steps_misfit measures a level's vertical edge up to the level above
 
 
 def step_retreat(layout: InlayLayout, params: DecomposeParams, fails: np.ndarray) -> np.ndarray:

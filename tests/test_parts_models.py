@@ -34,6 +34,15 @@ def bunny150():
 
 
 @pytest.fixture(scope="module")
+def bunny150_200():
+    """The issue's benchmark case: 200 cells on the bunny at 150 mm (small cells, an ear's base
+    where the offsets converge: refused until the clearance rounds took secant steps, and short of
+    the clearance until the levels below the first step were measured against the shells)."""
+    tess = _model("stanford-bunny", 150.0, 200)
+    return tess, decompose(tess, None, backend("auto"))
+
+
+@pytest.fixture(scope="module")
 def rocker150():
     tess = _model("rocker-arm", 150.0, 30)
     return tess, decompose(tess, None, backend("auto"))
@@ -48,12 +57,12 @@ def test_parts_are_closed_solids_one_shell_per_cell(model, request):
         assert man.status() == m3d.Error.NoError and man.volume() > 0, p.name
 
 
-@pytest.mark.parametrize("model", ["bunny150", "rocker150"])
+@pytest.mark.parametrize("model", ["bunny150", "rocker150", "bunny150_200"])
 def test_shells_keep_their_gap_to_the_skeleton(model, request):
     """No shell overlaps the skeleton; manifold3d's exact minimum gap between all shells and the
     skeleton is at least the clearance less 0.01 mm (the issue's bound; 0.396 mm on the bunny,
-    0.390 mm on the rocker arm), as are the engine's own measurements (side walls, under the
-    shells)."""
+    0.397 mm on the rocker arm, 0.394 mm on the bunny with 200 cells), as are the engine's own
+    measurements (side walls, under the shells)."""
     _, dec = request.getfixturevalue(model)
     c = dec.params.clearance
     skeleton = m3d.Manifold.compose([_manifold(p) for p in dec.skeleton])
