@@ -189,9 +189,9 @@ def steps_misfit(layout: InlayLayout, params: DecomposeParams, keep: float, crow
     shell, its mitred clearance and ``keep`` mm of step, and when its step copies stay clear of
     all shells' outer surface: the first step's top ``crowd`` mm (more than the shell's
     thickness; what comes nearer than the clearance there, ``clearance.gaps_below_shells``
-    measures and mends), every level below it (the lower treads and the bottom) ``clear`` mm
-    from all shells' bottom (where the directions converge, a deeper level can come nearer a
-    shell than the first step's top).
+    measures and mends), every level below it (the lower treads and the bottom) and the vertical
+    edge up to the level above (RISER_SAMPLES) ``clear`` mm from all shells' bottom (where the
+    directions converge, a deeper level can come nearer a shell than the first step's top).
     Across a convex crease inside one cell the steps under one face would otherwise run into
     the shell of the other. ``known`` (k,)
     bool: that last test's answer for the first k vertices, measured before (on a layout
@@ -216,6 +216,7 @@ def steps_misfit(layout: InlayLayout, params: DecomposeParams, keep: float, crow
     faces = layout.faces[layout.beyond[:, 0]]
     outer = TriangleDistance(layout.vertices[faces], k=8)
     bottom = TriangleDistance((layout.vertices + t * layout.directions)[faces], k=32)
+
     def at(depth: np.ndarray) -> np.ndarray:
         return layout.vertices[check] + layout.directions[check] * depth[:, None]
 
