@@ -58,8 +58,12 @@ def rim_gaps(layout: InlayLayout, depth: float, gap: float = 0.0,
         return RimGaps(np.zeros((0, 3)), np.zeros(0), np.inf, np.inf)
     top, foot = layout.vertices, layout.vertices + layout.displacement(depth, gap)
     a, b = border[:, 0], border[:, 1]
+    # each quad of the wall split along both diagonals: the skeleton's riser takes one of them
+    # (as its footprint's edge runs), and where the directions twist the two folds differ
     wall = TriangleDistance(np.concatenate([np.stack([top[a], foot[a], foot[b]], axis=1),
-                                            np.stack([top[a], foot[b], top[b]], axis=1)]))
+                                            np.stack([top[a], foot[b], top[b]], axis=1),
+                                            np.stack([top[b], foot[b], foot[a]], axis=1),
+                                            np.stack([top[b], foot[a], top[a]], axis=1)]))
     return _gaps_along_rim(layout, rim, wall, depth, RIM_DEPTHS)
 
 
