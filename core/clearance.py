@@ -36,7 +36,7 @@ class RimGaps:
 
 
 def rim_gaps(layout: InlayLayout, depth: float, gap: float = 0.0,
-             near: tuple[np.ndarray, float] | None = None) -> RimGaps:
+             near: tuple[np.ndarray, float] | None = None, bottom: float = 0.0) -> RimGaps:
     """Measure the gap between the shells' edge (layout offset 0) and the skeleton's border
     wall: rim points at the surface and down to ``depth`` mm (the shell's bottom) against the
     wall's triangles, from the border at the surface down to its foot (``depth`` plus the
@@ -44,16 +44,21 @@ def rim_gaps(layout: InlayLayout, depth: float, gap: float = 0.0,
     crease) the wall between its top and its foot is nearer than either. Quick, for the cut is
     repeated on it; :func:`wall_gaps` measures the finished parts, treads included. ``near``:
     (sites (s, 3), radius mm): measure only the rim within that radius of the sites (where the
-    last margin moved it; elsewhere the cut is what it was)."""
+    last margin moved it; elsewhere the cut is what it was). ``bottom`` > 0: the skeleton's depth
+    (mm); the band's bottom at that depth (its mitred gap included, within the room the surface
+    leaves) is measured too: where the directions converge sharply (an ear's base) it comes back
+    up beside the shell's side."""
     from .distance import TriangleDistance
 
     rim = layout.rim_edges(0)
     border = layout.border_edges()
+    band = layout.faces[layout.cell < 0] if bottom > 0 else np.zeros((0, 3), dtype=np.int64)
     if near is not None and len(rim):
         sites, radius = cKDTree(near[0]), near[1]
         rim = rim[np.isfinite(sites.query(layout.vertices[rim[:, 0]], distance_upper_bound=radius)[0])]
         border = border[np.isfinite(sites.query(layout.vertices[border[:, 0]],
                                                 distance_upper_bound=radius + 2 * (depth + gap))[0])]
+        band = band[np.isfinite(sites.query(layout.vertices[band[:, 0]], distance_upper_bound=radius + 2 * bottom)[0])]
     if len(rim) == 0 or len(border) == 0:
         return RimGaps(np.zeros((0, 3)), np.zeros(0), np.inf, np.inf)
     top, foot = layout.vertices, layout.vertices + layout.displacement(depth, gap)
@@ -64,10 +69,13 @@ def rim_gaps(layout: InlayLayout, depth: float, gap: float = 0.0,
                                             np.stack([top[a], foot[b], top[b]], axis=1),
                                             np.stack([top[b], foot[b], foot[a]], axis=1),
                                             np.stack([top[b], foot[a], top[a]], axis=1)]))
-    return _gaps_along_rim(layout, rim, wall, depth, RIM_DEPTHS)
+    if len(band):
+        floor = layout.vertices + layout.directions * np.minimum(bottom + (layout.miter - 1) * gap, layout.limit)[:, None]
+        under = TriangleDistance(floor[band])
+        return _gaps_along_rim(layout, rim, lambda p: np.minimum(wall(p), under(p)), depth, DEPTH_SAMPLES)
+    return _gaps_along_rim(layout, rim, wall, depth, DEPTH_SAMPLES)
 
 
-RIM_DEPTHS = (0.5, 1.0)  # depths below the surface where rim_gaps measures, as shares of the shell's thickness
 
 
 def _gaps_along_rim(layout: InlayLayout, rim: np.ndarray, distance, depth: float, shares) -> RimGaps:
@@ -118,20 +126,22 @@ class LocalMargin:
 
 
 def cut_shells_with_clearance(steps: InlayLayout, clearance: float, depth: float, start: float,
-                              rounds: int = 6, margin: LocalMargin | None = None, moved: np.ndarray | None = None
-                              ) -> tuple[InlayLayout, RimGaps, LocalMargin]:
+                              rounds: int = 6, margin: LocalMargin | None = None, moved: np.ndarray | None = None,
+                              bottom: float = 0.0) -> tuple[InlayLayout, RimGaps, LocalMargin]:
     """Cut the shells' edge into ``steps`` (a layout with the steps' offsets) at ``start`` mm,
     then locally further in until every measured rim point is ``clearance`` away (see the
     module docstring); ``margin``: one to start from (a later round's, see :func:`wall_gaps`),
     ``moved`` (s, 3): the sites its last addition moved (the rim is measured only near them:
-    elsewhere the cut is what was measured before). Returns the layout (shell column first), the
-    last measurement and the margin used; the caller decides what a remaining shortfall means."""
+    elsewhere the cut is what was measured before), ``bottom`` the skeleton's depth (see
+    :func:`rim_gaps`). Returns the layout (shell column first), the last measurement and the
+    margin used; the caller decides what a remaining shortfall means."""
     if margin is None:
         edges = steps.vertices[steps.faces]
         h = float(np.median(np.linalg.norm(edges[:, 0] - edges[:, 1], axis=1)))
         margin = LocalMargin(radius=max(3 * h, 4 * clearance))
     layout = steps.cut(start, margin, first=True)
-    gaps = rim_gaps(layout, depth, clearance, near=None if moved is None else (moved, 1.5 * margin.radius))
+    gaps = rim_gaps(layout, depth, clearance, near=None if moved is None else (moved, 1.5 * margin.radius),
+                    bottom=bottom)
     last: tuple[cKDTree, np.ndarray, np.ndarray] | None = None   # the last round's short sites, gaps, heights
     for _ in range(rounds):
         short = gaps.gap < clearance + TARGET_SLACK
@@ -142,7 +152,7 @@ def cut_shells_with_clearance(steps: InlayLayout, clearance: float, depth: float
         margin.add(sites, heights)
         last = (cKDTree(sites), gap, heights)
         layout = steps.cut(start, margin, first=True)
-        gaps = rim_gaps(layout, depth, clearance, near=(sites, 1.5 * margin.radius))
+        gaps = rim_gaps(layout, depth, clearance, near=(sites, 1.5 * margin.radius), bottom=bottom)
     return layout, gaps, margin
 
 

@@ -330,7 +330,7 @@ def _layout_with_clearance(steps: InlayLayout, params: DecomposeParams, inlays: 
     margin; a gap that stays short of the clearance is refused, saying where."""
     start = params.offsets()[0]
     layout, gaps, margin = cut_shells_with_clearance(steps, params.clearance, params.shell, start, margin=margin,
-                                                     moved=moved)
+                                                     moved=moved, bottom=params.depth)
     gap = min(gaps.at_surface, gaps.at_depth)
     _refuse_short(gaps, params, floor=FLOOR_SHARE * params.clearance)  # the finished parts are measured again
     rim = np.unique(layout.rim_edges(0))
