@@ -108,7 +108,8 @@ class DecomposeParams:
         return [-1] + list(range(1, self.n_steps + 1)), depths
 
 
-SHELL_MARGIN = 0.02  # mm added to the clearance at the shell's edge, for the chords between cut vertices
+SHELL_MARGIN = 0.04  # mm added to the clearance at the shell's edge, for the chords between cut vertices
+# (0.02 left 30% of the rim short of the target at first, and the first round re-cut nearly all of it)
 
 
 def _solid_part(name: str, vertices: np.ndarray, faces: np.ndarray, cell: int, what: str) -> Part:
