@@ -38,9 +38,9 @@ class RimGaps:
 def rim_gaps(layout: InlayLayout, depth: float, gap: float = 0.0,
              near: tuple[np.ndarray, float] | None = None, bottom: float = 0.0) -> RimGaps:
     """Measure the gap between the shells' edge (layout offset 0) and the skeleton's border
-    wall: rim points at the surface and down to ``depth`` mm (the shell's bottom) against the
-    wall's triangles, from the border at the surface down to its foot (``depth`` plus the
-    mitred ``gap`` under the shells). Where the offset directions lean along the border (a
+    wall: rim points at the surface and at DEPTH_SAMPLES of ``depth`` mm (the shell's bottom), as
+    :func:`wall_gaps` samples the finished parts, against the wall's quads (both diagonals), from
+    the border at the surface down to its foot (``depth`` plus the mitred ``gap`` under the shells). Where the offset directions lean along the border (a
     crease) the wall between its top and its foot is nearer than either. Quick, for the cut is
     repeated on it; :func:`wall_gaps` measures the finished parts, treads included. ``near``:
     (sites (s, 3), radius mm): measure only the rim within that radius of the sites (where the
@@ -74,7 +74,6 @@ def rim_gaps(layout: InlayLayout, depth: float, gap: float = 0.0,
         under = TriangleDistance(floor[band])
         return _gaps_along_rim(layout, rim, lambda p: np.minimum(wall(p), under(p)), depth, DEPTH_SAMPLES)
     return _gaps_along_rim(layout, rim, wall, depth, DEPTH_SAMPLES)
-
 
 
 
