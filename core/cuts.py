@@ -376,7 +376,7 @@ def split_skeleton(skeleton: list[Part], planes: list[CutPlane], half_width: flo
         tools.append(box.transform(frame[:3, :4]))
     out = []
     for part in skeleton:
-        man = m3d.Manifold(m3d.Mesh(vert_properties=part.vertices.astype(np.float32), tri_verts=part.faces.astype(np.uint32)))
+        man = part.manifold()
         if tools:
             man = man - m3d.Manifold.batch_boolean(tools, m3d.OpType.Add)
         for piece in sorted(man.decompose(), key=lambda m: -m.volume()):

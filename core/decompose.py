@@ -208,7 +208,7 @@ def _decompose_measured(tess: Tessellation, params: DecomposeParams, backend,
     shells = shell_parts(layout, params, tess.n_cells)
     lap("shells")
     side_point = walls.points[int(np.argmin(walls.gap))] if len(walls.gap) else None
-    frame = _manifold(whole)
+    frame = whole.manifold()
     skeleton = _split_components(whole, frame)
     say(0.9, "checking the gaps between the parts")
     exact = _exact_gap(shells, frame, params)
@@ -220,13 +220,6 @@ def _decompose_measured(tess: Tessellation, params: DecomposeParams, backend,
                          exact_gap=exact, inlays=inlays, floored=floored)
 
 
-def _manifold(part: Part):
-    """The part as a manifold3d Manifold (float32 vertices)."""
-    import manifold3d as m3d
-
-    return m3d.Manifold(m3d.Mesh(vert_properties=part.vertices.astype(np.float32), tri_verts=part.faces.astype(np.uint32)))
-
-
 def _exact_gap(shells: list[Part], frame, params: DecomposeParams) -> float:
     """The smallest gap (mm) between any shell and the skeleton, exact (manifold3d ``min_gap``,
     searched up to the clearance: a larger gap reads as the clearance). A shell nearer the
@@ -235,9 +228,9 @@ def _exact_gap(shells: list[Part], frame, params: DecomposeParams) -> float:
     import manifold3d as m3d
 
     search = float(params.clearance)
-    gap = float(m3d.Manifold.compose([_manifold(p) for p in shells]).min_gap(frame, search)) if shells else search
+    gap = float(m3d.Manifold.compose([p.manifold() for p in shells]).min_gap(frame, search)) if shells else search
     if gap < FLOOR_SHARE * params.clearance:
-        worst = min(shells, key=lambda p: _manifold(p).min_gap(frame, search))
+        worst = min(shells, key=lambda p: p.manifold().min_gap(frame, search))
         lo, hi = worst.vertices.min(axis=0), worst.vertices.max(axis=0)
         raise TesseraError(f"{worst.name} comes within {gap:.2f} mm of the skeleton (the clearance is "
                            f"{params.clearance:g} mm) somewhere in ({lo[0]:.0f}..{hi[0]:.0f}, {lo[1]:.0f}..{hi[1]:.0f}, "

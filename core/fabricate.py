@@ -173,7 +173,7 @@ def _widen_cuts(pieces: list[Part], mans: list, joined: list[int], planes: list[
     again = sorted(set(joined))
     kept = [(p, m) for j, (p, m) in enumerate(zip(pieces, mans)) if j not in again]
     recut = split_skeleton([pieces[j] for j in again], planes, half_width, depth, CUT_GAP + WIDEN_GAP)
-    both = sorted(kept + [(p, _manifold(p)) for p in recut], key=lambda pm: -pm[0].volume)
+    both = sorted(kept + [(p, p.manifold()) for p in recut], key=lambda pm: -pm[0].volume)
     return [replace(p, name=f"junction_{k:03d}") for k, (p, _) in enumerate(both)], [m for _, m in both]
 
 
@@ -201,7 +201,7 @@ def cut_skeleton(dec: Decomposition, params: FabricateParams) -> CutSkeleton:
             planes = apply_cuts_file(tess, arms, planes, list(params.adjust))
         enabled = [replace(p, enabled=bool(p.enabled and ok)) for p, ok in zip(planes, cuttable)]
         pieces = split_skeleton(dec.skeleton, enabled, half_width, dp.depth)
-        mans = [_manifold(q) for q in pieces]
+        mans = [q.manifold() for q in pieces]
         sides = [_sides(mans, p, dp) if p.enabled else None for p in enabled]
         newly = _joined_across(enabled, sides)
         widened = newly.copy()
@@ -294,13 +294,6 @@ def pack_parts(labelled: LabelledParts, params: FabricateParams) -> Fabrication:
                        labelled.order_comparison, timings)
 
 
-def _manifold(part: Part):
-    import manifold3d as m3d
-
-    return m3d.Manifold(m3d.Mesh(vert_properties=np.asarray(part.vertices, dtype=np.float32),
-                                 tri_verts=np.asarray(part.faces, dtype=np.uint32)))
-
-
 def _containing(pieces: list, point: np.ndarray) -> int:
     """Index of the piece (Manifold) containing ``point`` (mm), or -1."""
     import manifold3d as m3d
@@ -338,7 +331,7 @@ def _join_connectors(pieces: list[Part], records: list[CutRecord], params: Fabri
 
     spec = parse_connector(params.connector)
     model = _closed_model(dec_context)
-    mans = [_manifold(p) for p in pieces]
+    mans = [p.manifold() for p in pieces]
     verts = [p.vertices for p in pieces]
     faces = [p.faces for p in pieces]
     placed_on: dict[int, list] = {}

@@ -35,6 +35,13 @@ class Part:
     cell: int
     volume: float
 
+    def manifold(self):
+        """The part as a manifold3d Manifold (float32 vertices, as an STL keeps them)."""
+        import manifold3d as m3d
+
+        return m3d.Manifold(m3d.Mesh(vert_properties=np.asarray(self.vertices, dtype=np.float32),
+                                     tri_verts=np.asarray(self.faces, dtype=np.uint32)))
+
 
 @dataclass(frozen=True)
 class DecomposeParams:

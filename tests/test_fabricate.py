@@ -171,7 +171,7 @@ def test_a_cut_too_narrow_for_its_arm_is_widened_on_that_piece_only():
     import trimesh as tm
 
     from core.cuts import CutPlane, split_skeleton
-    from core.fabricate import WIDEN, _joined_across, _manifold, _sides, _widen_cuts
+    from core.fabricate import WIDEN, _joined_across, _sides, _widen_cuts
     from core.parts import DecomposeParams, Part
 
     def bar(x0: float) -> Part:
@@ -182,7 +182,7 @@ def test_a_cut_too_narrow_for_its_arm_is_widened_on_that_piece_only():
     plane = CutPlane(arm=0, cells=(0, 1), origin=(0.0, 0.0, 0.0), normal=(0.0, 0.0, 1.0), up=(0.0, 1.0, 0.0))
     dp = DecomposeParams()
     pieces = split_skeleton([bar(0.0), bar(100.0)], [plane], half_width=8.0, depth=3.0)
-    mans = [_manifold(p) for p in pieces]
+    mans = [p.manifold() for p in pieces]
     sides = [_sides(mans, plane, dp)]
     assert len(pieces) == 2 and _joined_across([plane], sides).all()
     joined = sides[0][0]

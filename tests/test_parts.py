@@ -236,7 +236,7 @@ def test_a_shell_touching_the_skeleton_is_refused_by_name():
     skeleton is refused with its name; 0.45 mm away it passes and reads as the clearance."""
     import trimesh
 
-    from core.decompose import _exact_gap, _manifold
+    from core.decompose import _exact_gap
     from core.errors import TesseraError
     from core.parts import Part
 
@@ -245,7 +245,7 @@ def test_a_shell_touching_the_skeleton_is_refused_by_name():
         b.apply_translation((x0 + 5.0, 0.0, 0.0))
         return Part(name, np.asarray(b.vertices), np.asarray(b.faces), 0, float(b.volume))
 
-    skeleton = _manifold(box("skeleton", -10.0))
+    skeleton = box("skeleton", -10.0).manifold()
     with pytest.raises(TesseraError, match="shell_007 comes within 0.10 mm"):
         _exact_gap([box("shell_003", 5.0), box("shell_007", 0.1)], skeleton, PARAMS)
     assert _exact_gap([box("shell_003", 0.45)], skeleton, PARAMS) == pytest.approx(PARAMS.clearance)
