@@ -4,17 +4,22 @@ Printability (MJF PA12, CONVENTIONS.md): lines at least 0.5 mm wide, relief 0.3-
 defaults are 0.6 mm lines, 4 mm text height, 0.4 mm depth. Text lies in a local frame: x to the
 right, y up, z out of the surface (the reader looks at the surface against its normal).
 
+Text may run over several lines ('\n' between them), each centred, top line first.
+
 Placing text on a part first measures the surface under the text's footprint (a height field
 sampled every ~line_width/3 from the part's triangles): every sample must find the surface
-facing along the normal, and the heights must stay within ``flat_tol``. The cut (deboss) or
-the raised letters (emboss) are then one boolean (manifold3d), and the volume it changed is
-checked against the volume predicted from the measured heights.
+facing along the normal. A flat relief needs the heights within ``flat_tol``; a relief that
+*follows* the surface (``follow=True``, for curved faces) needs the surface tilted at most
+``max_tilt`` from the normal and cuts its floor ``depth`` under the measured height field. The
+cut (deboss) or the raised letters (emboss) are then one boolean (manifold3d), and the volume
+it changed is checked against the volume predicted from the measured heights.
 """
 
 from __future__ import annotations
 
+import functools
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -27,6 +32,9 @@ DEFAULT_LINE_WIDTH = 0.6  # mm
 DEFAULT_DEPTH = 0.4    # mm
 _GRID_W, _GRID_H = 3.0, 6.0  # stroke font grid: glyph centre lines span [0, 3] x [0, 6]
 _CIRCLE_SEGMENTS = 16
+WELD = 1e-4            # mm: shorter edges are collapsed after a boolean (an STL would merge their ends)
+FOLLOW_MARGIN = 0.5    # mm beyond the strokes' edge that a relief following the surface measures
+MAX_TILT = 30.0        # degrees: steepest surface under a relief that follows the surface
 
 # Stroke font: each glyph is a tuple of polylines in grid units (x right, y up).
 _BOX = ((0, 0), (3, 0), (3, 6), (0, 6), (0, 0))
@@ -96,7 +104,7 @@ def _glyphs(text: str) -> str:
     text = str(text).upper()
     if not text.strip():
         raise ParameterError("the label text is empty")
-    bad = sorted({c for c in text if c not in FONT})
+    bad = sorted({c for c in text if c not in FONT and c != "\n"})
     if bad:
         raise ParameterError(f"the label font has no glyph for {''.join(bad)!r}; it has digits, '-', space and A-Z")
     return text
@@ -108,16 +116,22 @@ def _gap(height: float, line_width: float) -> float:
 
 
 def _layout(text: str, height: float, line_width: float) -> np.ndarray:
-    """Stroke centre lines (k, 2, 2) in mm, glyph cells left to right from x = 0, baseline y = 0."""
+    """Stroke centre lines (k, 2, 2) in mm: the first line's glyph cells from x = 0 on baseline
+    y = 0, each further line one line pitch (height + glyph gap) lower, all centred on the
+    first line's cells."""
     _check_style(height, line_width)
-    text = _glyphs(text)
+    lines = _glyphs(text).split("\n")
     scale = (height - line_width) / _GRID_H
-    advance = _GRID_W * scale + line_width + _gap(height, line_width)
+    gap = _gap(height, line_width)
+    advance = _GRID_W * scale + line_width + gap
+    widest = max(len(line) for line in lines)
     segs = []
-    for i, ch in enumerate(text):
-        for line in FONT[ch]:
-            p = np.asarray(line, dtype=np.float64) * scale + (i * advance, 0.0)
-            segs.extend(zip(p[:-1], p[1:]))
+    for row, line in enumerate(lines):
+        shift = 0.5 * (widest - len(line)) * advance
+        for i, ch in enumerate(line):
+            for stroke in FONT[ch]:
+                p = np.asarray(stroke, dtype=np.float64) * scale + (shift + i * advance, -row * (height + gap))
+                segs.extend(zip(p[:-1], p[1:]))
     return np.asarray(segs, dtype=np.float64).reshape(-1, 2, 2)
 
 
@@ -146,13 +160,14 @@ def text_segments(text: str, height: float = DEFAULT_HEIGHT, line_width: float =
 
 def text_outline(text: str, height: float = DEFAULT_HEIGHT, line_width: float = DEFAULT_LINE_WIDTH):
     """The text as a manifold3d CrossSection: the union of round-capped strokes (each stroke
-    polygon contains the exact stroke, so lines are at least ``line_width`` wide)."""
+    polygon contains the exact stroke, so lines are at least ``line_width`` wide; vertices
+    within WELD of the line through their neighbours are dropped)."""
     m3d = _m3d()
     segs = text_segments(text, height, line_width)
     r = 0.5 * line_width / math.cos(math.pi / _CIRCLE_SEGMENTS)
     dot = m3d.CrossSection.circle(r, _CIRCLE_SEGMENTS)
     strokes = [m3d.CrossSection.batch_hull([dot.translate(tuple(a)), dot.translate(tuple(b))]) for a, b in segs]
-    return m3d.CrossSection.batch_boolean(strokes, m3d.OpType.Add)
+    return m3d.CrossSection.batch_boolean(strokes, m3d.OpType.Add).simplify(WELD)
 
 
 def text_solid(text: str, height: float = DEFAULT_HEIGHT, line_width: float = DEFAULT_LINE_WIDTH,
@@ -260,10 +275,12 @@ class SurfaceFit:
     width, height : footprint; spacing : sample spacing; samples : grid size;
     covered : share of samples that found the surface (facing along the normal, within the
     search band); z_min, z_max : surface heights over the footprint relative to the point
-    (nan if none found); flatness : z_max - z_min; text_mean : mean surface height under the
-    strokes; clearance : depth below z_min at which the part's far side (surfaces facing away
-    from the normal) begins under the footprint, searched down to ``below`` (inf if not that
-    close); reason : why it does not fit ('' if it does).
+    (nan if none found); flatness : z_max - z_min; tilt : steepest slope of the surface under
+    the footprint, degrees; text_mean : mean surface height under the strokes; clearance : the
+    part's thickness under the relief, measured down to ``below`` (inf if thicker): from z_min
+    for a flat relief, from each sample's height for one that follows the surface; reason : why
+    it does not fit ('' if it does; a measure after the first that fails is nan); grid : (ny, nx) surface heights, sample (i, j) at
+    (-width / 2 + i dx, -height / 2 + j dy).
     """
 
     width: float
@@ -274,9 +291,11 @@ class SurfaceFit:
     z_min: float
     z_max: float
     flatness: float
+    tilt: float
     text_mean: float
     clearance: float
     reason: str
+    grid: np.ndarray | None = field(default=None, compare=False, repr=False)
 
     @property
     def ok(self) -> bool:
@@ -293,21 +312,44 @@ def _check_part(vertices, faces) -> tuple[np.ndarray, np.ndarray]:
     return v, f.astype(np.int64, copy=False)
 
 
+def _tilt(grid: np.ndarray, dx: float, dy: float) -> float:
+    """Steepest slope of a (ny, nx) height grid (nan where not measured), degrees."""
+    gy, gx = np.gradient(grid, dy, dx)
+    slope = np.sqrt(gx * gx + gy * gy)
+    return float(np.degrees(np.arctan(np.nanmax(slope)))) if np.isfinite(slope).any() else 0.0
+
+
+def _filled(grid: np.ndarray) -> np.ndarray:
+    """The grid with each nan replaced by its nearest measured height."""
+    from scipy.ndimage import distance_transform_edt
+
+    missing = np.isnan(grid)
+    if not missing.any():
+        return grid
+    idx = distance_transform_edt(missing, return_distances=False, return_indices=True)
+    return grid[tuple(idx)]
+
+
 def surface_fit(part_vertices: np.ndarray, part_faces: np.ndarray, text: str, point, normal, up, *,
                 height: float = DEFAULT_HEIGHT, line_width: float = DEFAULT_LINE_WIDTH, depth: float = DEFAULT_DEPTH,
-                flat_tol: float | None = None, below: float = 0.0) -> SurfaceFit:
+                flat_tol: float | None = None, below: float = 0.0, follow: bool = False,
+                max_tilt: float = MAX_TILT) -> SurfaceFit:
     """Measure the part's surface under the footprint of ``text`` placed at ``point``.
 
     part_vertices : (n, 3) mm; part_faces : (m, 3) int; point : (3,) on the surface; normal :
     (3,) out of the surface there; up : (3,) reading direction (projected onto the plane)
-    flat_tol : allowed height variation over the footprint, mm (default depth / 2)
-    below : how far under the lowest surface point the part must stay solid, mm (the cut's
-    depth plus the wall to keep); 0 skips the thickness measurement
+    flat_tol : allowed height variation over the footprint, mm (default depth / 2), for a flat
+    relief; follow : the relief follows the surface, which may then be tilted up to
+    ``max_tilt`` degrees from the plane across the normal
+    below : how thick the part must stay under the surface, mm (the cut's depth plus the wall
+    to keep); 0 skips the thickness measurement
     """
     _check_style(height, line_width, depth)
     flat_tol = 0.5 * depth if flat_tol is None else float(flat_tol)
     if not (np.isfinite(flat_tol) and flat_tol >= 0):
         raise ParameterError(f"flat_tol must be a non-negative number of mm, got {flat_tol!r}")
+    if not (np.isfinite(max_tilt) and 0 < max_tilt < 80):
+        raise ParameterError(f"max_tilt must be between 0 and 80 degrees, got {max_tilt!r}")
     v, f = _check_part(part_vertices, part_faces)
     R, origin = _frame(point, normal, up)
     P = (v - origin) @ R.T
@@ -317,7 +359,10 @@ def surface_fit(part_vertices: np.ndarray, part_faces: np.ndarray, text: str, po
     nx, ny = max(2, math.ceil(width / spacing) + 1), max(2, math.ceil(h / spacing) + 1)
     dx, dy = width / (nx - 1), h / (ny - 1)
     x0, y0 = -width / 2, -h / 2
-    band = 2.0 * flat_tol + depth
+    if follow:
+        band = math.tan(math.radians(max_tilt)) * 0.5 * math.hypot(width, h) + depth
+    else:
+        band = 2.0 * flat_tol + depth
     s, z = _surface_hits(P, f, x0, y0, dx, dy, nx, ny, -band, band, facing=1)
     heights = np.full(nx * ny, np.nan)
     if len(s):
@@ -325,46 +370,77 @@ def surface_fit(part_vertices: np.ndarray, part_faces: np.ndarray, text: str, po
         np.minimum.at(best, s, np.abs(z))
         pick = np.abs(z) == best[s]
         heights[s[pick]] = z[pick]
+    # a relief that follows the surface needs it only near the strokes; a flat one everywhere
+    need = (_stroke_mask(text, height, line_width, 0.5 * line_width + FOLLOW_MARGIN, nx, ny) if follow
+            else np.ones(nx * ny, dtype=bool))
     found = np.isfinite(heights)
-    covered = float(found.mean())
-    qx = x0 + dx * (np.arange(nx * ny) % nx)
-    qy = y0 + dy * (np.arange(nx * ny) // nx)
-    on_text = _on_strokes(np.stack([qx, qy], 1), text_segments(text, height, line_width), line_width)
-    if not found.all():
-        missing = ~found
-        return SurfaceFit(width, h, spacing, nx * ny, covered, np.nan, np.nan, np.nan, np.nan, np.nan,
-                          f"{100 * missing.mean():.0f}% of its {width:.1f} x {h:.1f} mm footprint has no surface "
+    covered = float(found[need].mean())
+    nan = math.nan
+    if not found[need].all():
+        return SurfaceFit(width, h, spacing, nx * ny, covered, nan, nan, nan, nan, nan, nan,
+                          f"{100 * (1 - covered):.1f}% of its {width:.1f} x {h:.1f} mm footprint has no surface "
                           f"facing along the normal within {band:.2f} mm of the point (the text runs off the face, "
                           "or the point is not on the surface)")
-    z_min, z_max = float(heights.min()), float(heights.max())
+    heights[~need] = np.nan
+    z_min, z_max = float(np.nanmin(heights)), float(np.nanmax(heights))
     flatness = z_max - z_min
-    text_mean = float(heights[on_text].mean()) if on_text.any() else float(heights.mean())
-    clearance = math.inf
-    if below > 0:  # the part's far side (surfaces facing away) between z_min - below and the surface
-        sb, zb = _surface_hits(P, f, x0, y0, dx, dy, nx, ny, z_min - below, z_max, facing=-1)
-        under = zb < heights[sb] - 1e-9
-        if under.any():
-            clearance = float(z_min - zb[under].max())
-    reason = ""
-    if flatness > flat_tol + 1e-9:
+    grid = heights.reshape(ny, nx)
+    tilt = _tilt(grid, dx, dy)
+    reason, clearance, text_mean = "", nan, nan
+    if follow and tilt > max_tilt:
+        reason = (f"the surface under its {width:.1f} x {h:.1f} mm footprint is too steep: it tilts up to "
+                  f"{tilt:.0f} degrees from the label's plane (allowed {max_tilt:g})")
+    elif not follow and flatness > flat_tol + 1e-9:
         reason = (f"the surface under its {width:.1f} x {h:.1f} mm footprint is not flat: heights vary by "
                   f"{flatness:.2f} mm (allowed {flat_tol:.2f} mm)")
-    elif clearance < below:
-        reason = (f"the part's far side lies only {clearance:.2f} mm under the surface there; it needs "
-                  f"{below:.2f} mm (the relief plus the wall to keep)")
-    return SurfaceFit(width, h, spacing, nx * ny, covered, z_min, z_max, flatness, text_mean, clearance, reason)
+    else:
+        clearance = math.inf
+        if below > 0:  # the part's far side (surfaces facing away) within ``below`` under the surface
+            sb, zb = _surface_hits(P, f, x0, y0, dx, dy, nx, ny, z_min - below, z_max, facing=-1)
+            under = zb < heights[sb] - 1e-9  # False where the surface is not needed (nan)
+            if under.any():
+                top = heights[sb[under]] if follow else z_min
+                clearance = float((top - zb[under]).min())
+        if clearance < below:
+            reason = (f"the part's far side lies only {clearance:.2f} mm under the surface there; it needs "
+                      f"{below:.2f} mm (the relief plus the wall to keep)")
+        else:
+            on_text = _stroke_mask(text, height, line_width, 0.5 * line_width, nx, ny)
+            text_mean = float(np.nanmean(heights[on_text])) if on_text.any() else float(np.nanmean(heights))
+    return SurfaceFit(width, h, spacing, nx * ny, covered, z_min, z_max, flatness, tilt, text_mean, clearance,
+                      reason, _filled(grid))
 
 
-def _on_strokes(q: np.ndarray, segs: np.ndarray, line_width: float) -> np.ndarray:
-    """(k,) bool: the points q (k, 2) lie within line_width / 2 of a stroke's centre line."""
-    inside = np.zeros(len(q), dtype=bool)
-    r2 = (0.5 * line_width) ** 2
+@functools.lru_cache(maxsize=256)
+def _stroke_mask(text: str, height: float, line_width: float, radius: float, nx: int, ny: int) -> np.ndarray:
+    """``_near_strokes`` on the footprint's nx x ny sample grid (the same for every placement of
+    one text: kept for the next, read-only)."""
+    width, h = text_size(text, height, line_width)
+    mask = _near_strokes(text_segments(text, height, line_width), -width / 2, -h / 2, width / (nx - 1),
+                         h / (ny - 1), nx, ny, radius)
+    mask.flags.writeable = False
+    return mask
+
+
+def _near_strokes(segs: np.ndarray, x0: float, y0: float, dx: float, dy: float, nx: int, ny: int,
+                  radius: float) -> np.ndarray:
+    """(ny * nx,) bool: the grid samples (x0 + i dx, y0 + j dy), index j * nx + i, within
+    ``radius`` of a stroke's centre line (segs (k, 2, 2), mm); each stroke tests only the
+    samples of its own box."""
+    near = np.zeros((ny, nx), dtype=bool)
+    r2 = radius * radius
     for a, b in segs:
+        lo, hi = np.minimum(a, b) - radius, np.maximum(a, b) + radius
+        i0, i1 = max(0, math.ceil((lo[0] - x0) / dx)), min(nx - 1, math.floor((hi[0] - x0) / dx))
+        j0, j1 = max(0, math.ceil((lo[1] - y0) / dy)), min(ny - 1, math.floor((hi[1] - y0) / dy))
+        if i1 < i0 or j1 < j0:
+            continue
+        qx, qy = np.meshgrid(x0 + dx * np.arange(i0, i1 + 1), y0 + dy * np.arange(j0, j1 + 1))
         ab = b - a
-        t = np.clip(((q - a) @ ab) / max(ab @ ab, 1e-30), 0.0, 1.0)
-        d = q - (a + t[:, None] * ab)
-        inside |= np.einsum("ij,ij->i", d, d) <= r2
-    return inside
+        t = np.clip(((qx - a[0]) * ab[0] + (qy - a[1]) * ab[1]) / max(ab @ ab, 1e-30), 0.0, 1.0)
+        ex, ey = qx - (a[0] + t * ab[0]), qy - (a[1] + t * ab[1])
+        near[j0:j1 + 1, i0:i1 + 1] |= ex * ex + ey * ey <= r2
+    return near.ravel()
 
 
 # ----------------------------------------------------------------------------- deboss / emboss
@@ -381,13 +457,55 @@ def _to_manifold(vertices: np.ndarray, faces: np.ndarray):
 
 
 def _from_manifold(man) -> tuple[np.ndarray, np.ndarray]:
-    mesh = man.to_mesh64()
-    return (np.array(mesh.vert_properties[:, :3], dtype=np.float64, order="C"),
-            np.array(mesh.tri_verts, dtype=np.int64, order="C"))
+    """The mesh of a boolean's result, with edges shorter than WELD collapsed; TesseraError if two
+    distinct vertices still round to one float32 point (an STL keeps float32: a reader would
+    merge them and break the solid)."""
+    mesh = man.simplify(WELD).to_mesh64()
+    v = np.array(mesh.vert_properties[:, :3], dtype=np.float64, order="C")
+    rows = np.ascontiguousarray(v, dtype=np.float32).view(np.dtype((np.void, 12))).ravel()
+    if len(np.unique(rows)) < len(v):
+        raise TesseraError("the relief left distinct vertices at one float32 point (an STL would merge them); "
+                           "choose another spot")
+    return v, np.array(mesh.tri_verts, dtype=np.int64, order="C")
+
+
+FLOOR_SPACING = 0.4  # mm between the floor's grid points of a relief that follows the surface
+GRID_SHIFT = (0.381966, 0.723607)  # of a sample along x, y: the relief's floor grid is offset from the
+# measured one (differently along x and y, for its diagonals), so that its lines do not pass
+# through the outline's corners, which lie at round offsets from the footprint's corner
+
+
+def _height_field_solid(fit: SurfaceFit, offset: float, top: float) -> tuple[np.ndarray, np.ndarray]:
+    """The closed solid between the measured surface moved by ``offset`` along z and the plane
+    z = ``top`` (local frame, mm), over the footprint and a little beyond: the heights are
+    interpolated on a grid of FLOOR_SPACING (or the samples' spacing if wider), shifted by
+    GRID_SHIFT. Returns vertices (2 n, 3) and outward faces (k, 3)."""
+    from scipy.interpolate import RegularGridInterpolator
+
+    my, mx = fit.grid.shape
+    xs = np.linspace(-fit.width / 2, fit.width / 2, mx)
+    ys = np.linspace(-fit.height / 2, fit.height / 2, my)
+    step = max(FLOOR_SPACING, fit.spacing)
+    gx = xs[0] + step * (np.arange(math.ceil(fit.width / step) + 2) - 1 + GRID_SHIFT[0])
+    gy = ys[0] + step * (np.arange(math.ceil(fit.height / step) + 2) - 1 + GRID_SHIFT[1])
+    heights = RegularGridInterpolator((ys, xs), fit.grid, bounds_error=False, fill_value=None)
+    X, Y = np.meshgrid(gx, gy)
+    ny, nx = X.shape
+    z = heights(np.column_stack([Y.ravel(), X.ravel()])) + offset
+    vertices = np.vstack([np.column_stack([X.ravel(), Y.ravel(), z]),
+                          np.column_stack([X.ravel(), Y.ravel(), np.full(nx * ny, top)])])
+    idx = np.arange(nx * ny).reshape(ny, nx)
+    a, b, c, d = idx[:-1, :-1].ravel(), idx[:-1, 1:].ravel(), idx[1:, 1:].ravel(), idx[1:, :-1].ravel()
+    floor = np.concatenate([np.column_stack([a, c, b]), np.column_stack([a, d, c])])  # facing -z
+    ring = np.concatenate([idx[0, :-1], idx[:-1, -1], idx[-1, :0:-1], idx[:0:-1, 0]])  # counter-clockwise
+    nxt = np.roll(ring, -1)
+    n = nx * ny
+    sides = np.concatenate([np.column_stack([ring, nxt, nxt + n]), np.column_stack([ring, nxt + n, ring + n])])
+    return vertices, np.vstack([floor, floor[:, ::-1] + n, sides])
 
 
 def _place(part_vertices, part_faces, text, point, normal, up, height, line_width, depth, flat_tol, raised: bool,
-           min_wall: float, vol_tol: float) -> tuple[np.ndarray, np.ndarray]:
+           min_wall: float, vol_tol: float, follow: bool, max_tilt: float) -> tuple[np.ndarray, np.ndarray]:
     m3d = _m3d()
     if not (0 < vol_tol < 1):
         raise ParameterError(f"vol_tol must be in (0, 1), got {vol_tol!r}")
@@ -396,22 +514,30 @@ def _place(part_vertices, part_faces, text, point, normal, up, height, line_widt
     sink = 0.25 * depth  # raised letters reach this far into the part, for a sound union
     below = sink if raised else depth + min_wall
     fit = surface_fit(part_vertices, part_faces, text, point, normal, up, height=height, line_width=line_width,
-                      depth=depth, flat_tol=flat_tol, below=below)
+                      depth=depth, flat_tol=flat_tol, below=below, follow=follow, max_tilt=max_tilt)
     what = "emboss" if raised else "deboss"
     if not fit.ok:
         raise TesseraError(f"cannot {what} {text!r} at {np.round(np.asarray(point, float), 2).tolist()}: {fit.reason}; "
                            "use a smaller height (fit_text_height), a shorter label or another spot")
     part = _to_manifold(part_vertices, part_faces)
     outline = text_outline(text, height, line_width)
-    if raised:  # flat top depth above the highest point; bottom just under the lowest
+    if raised:  # flat top depth above the highest point (or depth above the surface); bottom just under
         bottom, top = fit.z_min - sink, fit.z_max + depth
-        expected = outline.area() * (top - fit.text_mean)
-    else:  # flat floor depth below the lowest point; the cutter clears the highest point
+        expected = outline.area() * (depth if follow else top - fit.text_mean)
+    else:  # floor depth below the lowest point (or below the surface); the cutter clears the highest point
         bottom, top = fit.z_min - depth, fit.z_max + depth
-        expected = outline.area() * (fit.text_mean - bottom)
+        expected = outline.area() * (depth if follow else fit.text_mean - bottom)
     R, origin = _frame(point, normal, up)
-    place = np.column_stack([R.T, origin + bottom * R[2]])  # local (x, y, z) -> world, z from bottom
-    tool = outline.extrude(top - bottom).transform(place)
+    place = np.column_stack([R.T, origin])  # local (x, y, z) -> world
+    tool = outline.extrude(top - bottom).translate((0.0, 0.0, bottom))
+    if follow:  # the relief's far face is the surface moved by depth (emboss: its near face sinks)
+        hv, hf = _height_field_solid(fit, -sink if raised else -depth, top + 1.0)
+        field_solid = _to_manifold(hv, hf)
+        if raised:
+            tool = tool ^ (field_solid - _to_manifold(*_height_field_solid(fit, depth, top + 1.0)))
+        else:
+            tool = tool ^ field_solid
+    tool = tool.transform(place)
     result = part + tool if raised else part - tool
     if result.status() != m3d.Error.NoError or result.is_empty():
         raise TesseraError(f"the {what} boolean failed ({result.status()})")
@@ -426,7 +552,8 @@ def _place(part_vertices, part_faces, text, point, normal, up, height, line_widt
 
 def deboss(part_vertices: np.ndarray, part_faces: np.ndarray, text: str, point, normal, up, *,
            height: float = DEFAULT_HEIGHT, line_width: float = DEFAULT_LINE_WIDTH, depth: float = DEFAULT_DEPTH,
-           flat_tol: float | None = None, min_wall: float = 0.5, vol_tol: float = 0.1) -> tuple[np.ndarray, np.ndarray]:
+           flat_tol: float | None = None, min_wall: float = 0.5, vol_tol: float = 0.1, follow: bool = False,
+           max_tilt: float = MAX_TILT) -> tuple[np.ndarray, np.ndarray]:
     """Cut ``text`` into the part's surface at ``point``: a closed manifold mesh (vertices (k, 3)
     float64 mm, faces (l, 3) int64).
 
@@ -436,6 +563,8 @@ def deboss(part_vertices: np.ndarray, part_faces: np.ndarray, text: str, point, 
     flat_tol : allowed height variation of the surface under the footprint (default depth/2);
         the floor is flat, ``depth`` below the lowest point, so the relief is depth to
         depth + flatness deep
+    follow : the floor follows the surface, ``depth`` under it everywhere (curved faces); the
+        surface may then tilt up to ``max_tilt`` degrees instead of staying within flat_tol
     min_wall : material to keep under the floor, mm
     vol_tol : allowed relative difference between the volume removed and the volume the
         measured surface predicts
@@ -443,13 +572,15 @@ def deboss(part_vertices: np.ndarray, part_faces: np.ndarray, text: str, point, 
     thin) or the boolean does not remove the predicted volume.
     """
     return _place(part_vertices, part_faces, text, point, normal, up, height, line_width, depth, flat_tol,
-                  False, min_wall, vol_tol)
+                  False, min_wall, vol_tol, follow, max_tilt)
 
 
 def emboss(part_vertices: np.ndarray, part_faces: np.ndarray, text: str, point, normal, up, *,
            height: float = DEFAULT_HEIGHT, line_width: float = DEFAULT_LINE_WIDTH, depth: float = DEFAULT_DEPTH,
-           flat_tol: float | None = None, vol_tol: float = 0.1) -> tuple[np.ndarray, np.ndarray]:
+           flat_tol: float | None = None, vol_tol: float = 0.1, follow: bool = False,
+           max_tilt: float = MAX_TILT) -> tuple[np.ndarray, np.ndarray]:
     """Raise ``text`` from the part's surface at ``point`` (flat top ``depth`` above the highest
-    point under it): a closed manifold mesh; parameters and errors as for ``deboss``."""
+    point under it, or ``depth`` above the surface with ``follow``): a closed manifold mesh;
+    parameters and errors as for ``deboss``."""
     return _place(part_vertices, part_faces, text, point, normal, up, height, line_width, depth, flat_tol,
-                  True, 0.0, vol_tol)
+                  True, 0.0, vol_tol, follow, max_tilt)

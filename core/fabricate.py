@@ -275,7 +275,7 @@ def label_parts(connected: CutSkeleton, params: FabricateParams,
     notes: dict[str, str] = {}
     if params.labels:
         say(0.6, "debossing the numbers")
-        parts = _deboss_labels(parts, labels, kinds, dec, params, notes)
+        parts = _deboss_labels(parts, labels, dec, params, notes)
     clock.lap("emboss")
     return LabelledParts(connected, parts, labels, kinds, neighbours, records, notes, comparison, timings)
 
@@ -485,44 +485,40 @@ def _neighbours(parts: list[Part], cells: list[set[int]], labels: list[str]) -> 
     return out
 
 
-def _deboss_labels(parts: list[Part], labels: list[str], kinds: list[str], dec: Decomposition,
-                   params: FabricateParams, notes: dict[str, str]) -> list[Part]:
-    """Deboss each part's label on its inner surface, at the inner point nearest its centre."""
-    from .emboss import deboss, fit_text_height
-    from .solids import check_solid, vertex_normals
+INNER_COS = 0.7  # a face carries a label if its normal turns this far from the outer surface's (cos)
 
+
+def _deboss_labels(parts: list[Part], labels: list[str], dec: Decomposition,
+                   params: FabricateParams, notes: dict[str, str]) -> list[Part]:
+    """Deboss each part's label on its inner side (faces turned away from the nearest outer
+    surface face), where ``label_spot.find_label_spot`` finds room, the relief following the
+    surface; a part without room keeps no label and says why in ``notes``."""
+    from scipy.spatial import cKDTree
+
+    from .emboss import deboss
+    from .label_spot import find_label_spot
+    from .solids import check_solid
+
+    layout = dec.layout
+    outer_tree = cKDTree(layout.vertices[layout.faces].mean(1))
+    heights = tuple(sorted({params.label_height, 3.0}, reverse=True))
     out = []
-    for part, label, kind in zip(parts, labels, kinds):
+    for part, label in zip(parts, labels):
         v, f = part.vertices, part.faces
-        normals = vertex_normals(v, f)
-        centre = v.mean(axis=0)
-        outward = centre - dec.layout.vertices.mean(axis=0)
-        outward /= max(np.linalg.norm(outward), 1e-9)
-        inner = np.flatnonzero(normals @ outward < -0.7)
-        if len(inner) == 0:
-            notes[label] = "no inner face to carry the label"
+        tri = v[f]
+        normal = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+        normal /= np.maximum(np.linalg.norm(normal, axis=1, keepdims=True), 1e-300)
+        outer = layout.face_normal[outer_tree.query(tri.mean(1), workers=-1)[1]]
+        inner = np.einsum("ij,ij->i", normal, outer) < -INNER_COS
+        try:
+            spot = find_label_spot(v, f, label, inner, heights=heights, depth=LABEL_DEPTH)
+            nv, nf = deboss(v, f, spot.text, spot.point, spot.normal, spot.up, height=spot.height,
+                            depth=LABEL_DEPTH, follow=True)
+            check = check_solid(nv, nf)
+            if not check.ok:
+                raise TesseraError(f"the debossed part is not a closed solid ({check.status})")
+            out.append(replace(part, vertices=nv, faces=nf, volume=check.volume))
+        except TesseraError as exc:
+            notes[label] = f"label not debossed: {exc}"
             out.append(part)
-            continue
-        k = inner[np.argmin(np.linalg.norm(v[inner] - centre, axis=1))]
-        normal = normals[k]
-        up = np.cross(normal, [0.0, 0.0, 1.0])
-        if np.linalg.norm(up) < 1e-6:
-            up = np.cross(normal, [1.0, 0.0, 0.0])
-        up /= np.linalg.norm(up)
-        extent = np.ptp(v, axis=0).max()
-        result, why = None, ""
-        for height in (params.label_height, 3.0):
-            try:
-                height = fit_text_height(label, extent * 0.5, extent * 0.3, max_height=height)
-                nv, nf = deboss(v, f, label, v[k], normal, up, height=height, depth=LABEL_DEPTH)
-                check = check_solid(nv, nf)
-                if not check.ok:
-                    raise TesseraError(f"the debossed part is not a closed solid ({check.status})")
-                result = replace(part, vertices=nv, faces=nf, volume=check.volume)
-                break
-            except TesseraError as exc:
-                why = str(exc)
-        if result is None:
-            notes[label] = f"label not debossed: {why}"
-        out.append(result or part)
     return out

@@ -167,3 +167,53 @@ def test_bad_frame_is_refused():
     v, f = box()
     with pytest.raises(ParameterError, match="parallel"):
         emboss.deboss(v, f, "1", (0, 0, 5), (0, 0, 1), (0, 0, 2))
+
+
+# ----------------------------------------------------------------------------- several lines, curved faces
+def test_lines_stack_top_first_and_centred():
+    w1, h1 = emboss.text_size("12-13-", 3.0)
+    w2, h2 = emboss.text_size("12-13-\n17", 3.0)
+    assert w2 == pytest.approx(w1) and h2 == pytest.approx(2 * h1 + emboss._gap(3.0, 0.6))
+    segs = emboss.text_segments("12-13-\n17", 3.0)
+    low = segs[segs.reshape(len(segs), -1)[:, 1::2].max(1) < 0]  # the second line's strokes
+    assert len(low) and low[..., 0].mean() == pytest.approx(0.0, abs=0.35)  # centred under the first
+
+
+def stl_round_trip(v, f) -> trimesh.Trimesh:
+    import io
+    data = trimesh.Trimesh(v, f, process=False).export(file_type="stl")
+    return trimesh.load(io.BytesIO(data), file_type="stl")
+
+
+def test_relief_follows_a_curved_face_at_constant_depth():
+    s = trimesh.creation.icosphere(subdivisions=5, radius=10.0)
+    v, f = np.asarray(s.vertices), np.asarray(s.faces)
+    top = v[np.argmax(v[:, 2])]
+    with pytest.raises(TesseraError, match="not flat"):  # a flat floor would be 0.4 to 1 mm deep
+        emboss.deboss(v, f, "88", top, (0, 0, 1), UP)
+    before = solid(v, f).volume()
+    for text in ("88", "12-\n17"):
+        V, F = emboss.deboss(v, f, text, top, (0, 0, 1), UP, height=3.0, follow=True)
+        removed = before - solid(V, F).volume()
+        assert removed == pytest.approx(emboss.text_outline(text, 3.0).area() * 0.4, rel=0.03), text
+        assert stl_round_trip(V, F).is_watertight, text
+        # the floor lies depth under the sphere everywhere: no new vertex deeper than r - depth
+        r = np.linalg.norm(V, axis=1)
+        assert r.min() == pytest.approx(10.0 - 0.4, abs=0.02)
+    V, F = emboss.emboss(v, f, "88", top, (0, 0, 1), UP, follow=True)
+    added = solid(V, F).volume() - before
+    assert added == pytest.approx(emboss.text_outline("88").area() * 0.4, rel=0.03)
+    assert np.linalg.norm(V, axis=1).max() == pytest.approx(10.4, abs=0.02)
+
+
+def test_relief_following_the_surface_refuses_steep_faces_and_thin_walls():
+    s = trimesh.creation.icosphere(subdivisions=5, radius=10.0)
+    v, f = np.asarray(s.vertices), np.asarray(s.faces)
+    top = v[np.argmax(v[:, 2])]
+    with pytest.raises(TesseraError, match="too steep"):
+        emboss.deboss(v, f, "12-13-\n17", top, (0, 0, 1), UP, height=3.0, follow=True)
+    fit = emboss.surface_fit(v, f, "12-13-\n17", top, (0, 0, 1), UP, height=3.0, follow=True)
+    assert fit.tilt > emboss.MAX_TILT and not fit.ok
+    bv, bf = box(40.0, 20.0, 0.8)
+    with pytest.raises(TesseraError, match="far side"):
+        emboss.deboss(bv, bf, "12", (0, 0, 0.4), (0, 0, 1), UP, follow=True)

@@ -70,6 +70,11 @@ def test_labels_are_unique_and_neighbours_match(fab):
             assert numbers == sorted(numbers) and (len(numbers) >= 2 or lab.startswith("J"))
 
 
+def test_every_label_is_debossed(fab):
+    # shells take theirs on their underside, junctions along an arm, on up to three lines
+    assert not fab.label_notes, fab.label_notes
+
+
 def test_spectral_order_beats_a_random_one(fab):
     w = fab.order_comparison
     assert w["spectral"] < w["random"], w
