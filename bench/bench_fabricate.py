@@ -67,7 +67,9 @@ def main(argv: list[str] | None = None) -> int:
               f"joined of {sum(c['enabled'] for c in report['cuts'])} cuts; {len(builds)} build(s); density of the parts "
               f"up to the build's height {packed} (goal >= 30%: "
               f"{'met' if best >= 0.30 else 'NOT met'}), of the whole volume "
-              f"{whole}."]
+              f"{whole}. Labels debossed: {len(fab.labels) - len(fab.label_notes)} of {len(fab.labels)} "
+              f"({sum(k == 'shell' and lab not in fab.label_notes for lab, k in zip(fab.labels, fab.kinds))} of "
+              f"{report['shells']} shells)."]
     text = "\n".join(lines) + "\n"
     print(text)
     if args.write:

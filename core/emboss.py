@@ -33,7 +33,7 @@ DEFAULT_DEPTH = 0.4    # mm
 _GRID_W, _GRID_H = 3.0, 6.0  # stroke font grid: glyph centre lines span [0, 3] x [0, 6]
 _CIRCLE_SEGMENTS = 16
 WELD = 1e-4            # mm: shorter edges are collapsed after a boolean (an STL would merge their ends)
-FOLLOW_MARGIN = 0.5    # mm beyond the strokes' edge that a relief following the surface measures
+FOLLOW_MARGIN = 0.2    # mm beyond the strokes' edge that a relief following the surface measures
 MAX_TILT = 30.0        # degrees: steepest surface under a relief that follows the surface
 
 # Stroke font: each glyph is a tuple of polylines in grid units (x right, y up).
@@ -364,11 +364,14 @@ def surface_fit(part_vertices: np.ndarray, part_faces: np.ndarray, text: str, po
     else:
         band = 2.0 * flat_tol + depth
     s, z = _surface_hits(P, f, x0, y0, dx, dy, nx, ny, -band, band, facing=1)
+    # each sample's surface: the one nearest the point's level, or for a relief that follows a
+    # (maybe tilted) surface the outermost one, which the reader sees and the cutter enters
+    key = z if follow else -np.abs(z)
     heights = np.full(nx * ny, np.nan)
     if len(s):
-        best = np.full(nx * ny, np.inf)
-        np.minimum.at(best, s, np.abs(z))
-        pick = np.abs(z) == best[s]
+        best = np.full(nx * ny, -np.inf)
+        np.maximum.at(best, s, key)
+        pick = key == best[s]
         heights[s[pick]] = z[pick]
     # a relief that follows the surface needs it only near the strokes; a flat one everywhere
     need = (_stroke_mask(text, height, line_width, 0.5 * line_width + FOLLOW_MARGIN, nx, ny) if follow
@@ -457,16 +460,17 @@ def _to_manifold(vertices: np.ndarray, faces: np.ndarray):
 
 
 def _from_manifold(man) -> tuple[np.ndarray, np.ndarray]:
-    """The mesh of a boolean's result, with edges shorter than WELD collapsed; TesseraError if two
-    distinct vertices still round to one float32 point (an STL keeps float32: a reader would
-    merge them and break the solid)."""
-    mesh = man.simplify(WELD).to_mesh64()
-    v = np.array(mesh.vert_properties[:, :3], dtype=np.float64, order="C")
-    rows = np.ascontiguousarray(v, dtype=np.float32).view(np.dtype((np.void, 12))).ravel()
-    if len(np.unique(rows)) < len(v):
-        raise TesseraError("the relief left distinct vertices at one float32 point (an STL would merge them); "
-                           "choose another spot")
-    return v, np.array(mesh.tri_verts, dtype=np.int64, order="C")
+    """The mesh of a boolean's result; if two distinct vertices round to one float32 point (an STL
+    keeps float32: a reader would merge them and break the solid), edges shorter than WELD are
+    collapsed first, and TesseraError if that does not part them."""
+    for welded in (False, True):
+        mesh = (man.simplify(WELD) if welded else man).to_mesh64()
+        v = np.array(mesh.vert_properties[:, :3], dtype=np.float64, order="C")
+        rows = np.ascontiguousarray(v, dtype=np.float32).view(np.dtype((np.void, 12))).ravel()
+        if len(np.unique(rows)) == len(v):
+            return v, np.array(mesh.tri_verts, dtype=np.int64, order="C")
+    raise TesseraError("the relief left distinct vertices at one float32 point (an STL would merge them); "
+                       "choose another spot")
 
 
 FLOOR_SPACING = 0.4  # mm between the floor's grid points of a relief that follows the surface
@@ -505,7 +509,8 @@ def _height_field_solid(fit: SurfaceFit, offset: float, top: float) -> tuple[np.
 
 
 def _place(part_vertices, part_faces, text, point, normal, up, height, line_width, depth, flat_tol, raised: bool,
-           min_wall: float, vol_tol: float, follow: bool, max_tilt: float) -> tuple[np.ndarray, np.ndarray]:
+           min_wall: float, vol_tol: float, follow: bool, max_tilt: float,
+           measured: SurfaceFit | None) -> tuple[np.ndarray, np.ndarray]:
     m3d = _m3d()
     if not (0 < vol_tol < 1):
         raise ParameterError(f"vol_tol must be in (0, 1), got {vol_tol!r}")
@@ -513,8 +518,9 @@ def _place(part_vertices, part_faces, text, point, normal, up, height, line_widt
         raise ParameterError(f"min_wall must be a non-negative number of mm, got {min_wall!r}")
     sink = 0.25 * depth  # raised letters reach this far into the part, for a sound union
     below = sink if raised else depth + min_wall
-    fit = surface_fit(part_vertices, part_faces, text, point, normal, up, height=height, line_width=line_width,
-                      depth=depth, flat_tol=flat_tol, below=below, follow=follow, max_tilt=max_tilt)
+    fit = measured or surface_fit(part_vertices, part_faces, text, point, normal, up, height=height,
+                                  line_width=line_width, depth=depth, flat_tol=flat_tol, below=below, follow=follow,
+                                  max_tilt=max_tilt)
     what = "emboss" if raised else "deboss"
     if not fit.ok:
         raise TesseraError(f"cannot {what} {text!r} at {np.round(np.asarray(point, float), 2).tolist()}: {fit.reason}; "
@@ -553,7 +559,7 @@ def _place(part_vertices, part_faces, text, point, normal, up, height, line_widt
 def deboss(part_vertices: np.ndarray, part_faces: np.ndarray, text: str, point, normal, up, *,
            height: float = DEFAULT_HEIGHT, line_width: float = DEFAULT_LINE_WIDTH, depth: float = DEFAULT_DEPTH,
            flat_tol: float | None = None, min_wall: float = 0.5, vol_tol: float = 0.1, follow: bool = False,
-           max_tilt: float = MAX_TILT) -> tuple[np.ndarray, np.ndarray]:
+           max_tilt: float = MAX_TILT, measured: SurfaceFit | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Cut ``text`` into the part's surface at ``point``: a closed manifold mesh (vertices (k, 3)
     float64 mm, faces (l, 3) int64).
 
@@ -568,11 +574,13 @@ def deboss(part_vertices: np.ndarray, part_faces: np.ndarray, text: str, point, 
     min_wall : material to keep under the floor, mm
     vol_tol : allowed relative difference between the volume removed and the volume the
         measured surface predicts
+    measured : the ``surface_fit`` of this very placement (same text, frame, style and
+        ``below``), if already made: it is not measured again
     Raises TesseraError when the text does not fit (footprint off the face, not flat, wall too
     thin) or the boolean does not remove the predicted volume.
     """
     return _place(part_vertices, part_faces, text, point, normal, up, height, line_width, depth, flat_tol,
-                  False, min_wall, vol_tol, follow, max_tilt)
+                  False, min_wall, vol_tol, follow, max_tilt, measured)
 
 
 def emboss(part_vertices: np.ndarray, part_faces: np.ndarray, text: str, point, normal, up, *,
@@ -583,4 +591,4 @@ def emboss(part_vertices: np.ndarray, part_faces: np.ndarray, text: str, point, 
     point under it, or ``depth`` above the surface with ``follow``): a closed manifold mesh;
     parameters and errors as for ``deboss``."""
     return _place(part_vertices, part_faces, text, point, normal, up, height, line_width, depth, flat_tol,
-                  True, 0.0, vol_tol, follow, max_tilt)
+                  True, 0.0, vol_tol, follow, max_tilt, None)

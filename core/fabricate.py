@@ -485,19 +485,21 @@ def _neighbours(parts: list[Part], cells: list[set[int]], labels: list[str]) -> 
     return out
 
 
+DEBOSS_TRIES = 3  # spots tried per label
 INNER_COS = 0.7  # a face carries a label if its normal turns this far from the outer surface's (cos)
 
 
 def _deboss_labels(parts: list[Part], labels: list[str], dec: Decomposition,
                    params: FabricateParams, notes: dict[str, str]) -> list[Part]:
     """Deboss each part's label on its inner side (faces turned away from the nearest outer
-    surface face), where ``label_spot.find_label_spot`` finds room, the relief following the
-    surface; a part without room keeps no label and says why in ``notes``."""
+    surface face), at the first of ``label_spot.label_spots`` (up to DEBOSS_TRIES of them) where
+    the relief, following the surface, cuts as measured; a part without room keeps no label and
+    says why in ``notes``."""
     from scipy.spatial import cKDTree
 
     from .emboss import deboss
-    from .label_spot import find_label_spot
-    from .solids import check_solid
+    from .label_spot import label_spots
+    from .packing import mesh_volume
 
     layout = dec.layout
     outer_tree = cKDTree(layout.vertices[layout.faces].mean(1))
@@ -510,15 +512,20 @@ def _deboss_labels(parts: list[Part], labels: list[str], dec: Decomposition,
         normal /= np.maximum(np.linalg.norm(normal, axis=1, keepdims=True), 1e-300)
         outer = layout.face_normal[outer_tree.query(tri.mean(1), workers=-1)[1]]
         inner = np.einsum("ij,ij->i", normal, outer) < -INNER_COS
+        done, failed = None, ""
         try:
-            spot = find_label_spot(v, f, label, inner, heights=heights, depth=LABEL_DEPTH)
-            nv, nf = deboss(v, f, spot.text, spot.point, spot.normal, spot.up, height=spot.height,
-                            depth=LABEL_DEPTH, follow=True)
-            check = check_solid(nv, nf)
-            if not check.ok:
-                raise TesseraError(f"the debossed part is not a closed solid ({check.status})")
-            out.append(replace(part, vertices=nv, faces=nf, volume=check.volume))
+            for tries, spot in enumerate(label_spots(v, f, label, inner, heights=heights, depth=LABEL_DEPTH), 1):
+                if tries > DEBOSS_TRIES:
+                    raise TesseraError(f"{DEBOSS_TRIES} spots were tried")
+                try:  # deboss's result is a closed solid whose float32 vertices are distinct (an STL's)
+                    nv, nf = deboss(v, f, spot.text, spot.point, spot.normal, spot.up, height=spot.height,
+                                    depth=LABEL_DEPTH, follow=True, measured=spot.fit)
+                except TesseraError as exc:
+                    failed = f"{exc}; "
+                    continue
+                done = replace(part, vertices=nv, faces=nf, volume=mesh_volume(nv, nf))
+                break
         except TesseraError as exc:
-            notes[label] = f"label not debossed: {exc}"
-            out.append(part)
+            notes[label] = f"label not debossed: {failed}{exc}"
+        out.append(done or part)
     return out

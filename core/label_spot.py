@@ -14,12 +14,15 @@ from __future__ import annotations
 import functools
 import itertools
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import Iterator
 
 import numpy as np
+import scipy.sparse as sp
+from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
-from .emboss import DEFAULT_LINE_WIDTH, MAX_TILT, MIN_HEIGHT, surface_fit, text_segments, text_size
+from .emboss import DEFAULT_LINE_WIDTH, MIN_HEIGHT, SurfaceFit, surface_fit, text_segments, text_size
 from .errors import TesseraError
 
 SPREAD = 3.0       # mm between candidate spots
@@ -29,20 +32,21 @@ AXIS_RADIUS = 12.0   # mm: the reading direction follows the inner region this n
 MAX_LINES = 3
 GAP = 1.5            # mm: a gap this wide between inner faces along the text ends their run
 SAME_DIRECTION = math.cos(math.radians(10.0))  # reading directions nearer than 10 degrees are one
-LEVEL = 2.0          # mm: inner faces this far off the spot's plane are another level
 STROKE_STEP = 0.75   # mm between the stroke points of the quick test on the inner side
 
 
 @dataclass(frozen=True)
 class LabelSpot:
     """A label placed on a part: text (lines joined by '\\n'), height mm, point (3,) on the
-    surface, normal (3,) out of the part there, up (3,) the reading direction's up."""
+    surface, normal (3,) out of the part there, up (3,) the reading direction's up; fit : the
+    surface measured under it (``emboss.surface_fit``, relief following the surface)."""
 
     text: str
     height: float
     point: np.ndarray
     normal: np.ndarray
     up: np.ndarray
+    fit: SurfaceFit = field(compare=False, repr=False)
 
 
 def line_layouts(label: str, max_lines: int = MAX_LINES) -> list[str]:
@@ -63,23 +67,31 @@ def line_layouts(label: str, max_lines: int = MAX_LINES) -> list[str]:
     return out
 
 
-def _inner_room(vertices: np.ndarray, faces: np.ndarray, inner: np.ndarray,
-                centroids: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """For each inner face (len(inner),): the distance (mm) from its centroid to the inner
-    region's edge, and that nearest edge's direction (len(inner), 3) (zero if it has no edge)."""
+def _inner_patches(vertices: np.ndarray, faces: np.ndarray, inner: np.ndarray,
+                   centroids: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """For each inner face (len(inner),): its patch (inner faces joined through their edges: a
+    riser or a step between two levels of the inner side parts them), the distance (mm) from its
+    centroid to the patch's edge, and that nearest edge's direction (len(inner), 3) (zero if the
+    patch has no edge)."""
     edges = np.sort(faces[inner][:, [[0, 1], [1, 2], [2, 0]]].reshape(-1, 2), axis=1)
-    key, count = np.unique(edges[:, 0] * len(vertices) + edges[:, 1], return_counts=True)
-    rim = np.column_stack(np.divmod(key[count == 1], len(vertices)))
+    key = edges[:, 0] * len(vertices) + edges[:, 1]
+    order = np.argsort(key, kind="stable")
+    same = np.flatnonzero(key[order][1:] == key[order][:-1])
+    a, b = order[same] // 3, order[same + 1] // 3  # the two inner faces on one edge
+    graph = sp.coo_matrix((np.ones(len(a)), (a, b)), shape=(len(inner), len(inner)))
+    patch = connected_components(graph, directed=False)[1]
+    uniq, count = np.unique(key, return_counts=True)
+    rim = np.column_stack(np.divmod(uniq[count == 1], len(vertices)))
     if len(rim) == 0:
-        return np.full(len(inner), np.inf), np.zeros((len(inner), 3))
-    a, b = vertices[rim[:, 0]], vertices[rim[:, 1]]
-    length = np.linalg.norm(b - a, axis=1)
+        return patch, np.full(len(inner), np.inf), np.zeros((len(inner), 3))
+    p, q = vertices[rim[:, 0]], vertices[rim[:, 1]]
+    length = np.linalg.norm(q - p, axis=1)
     pieces = np.maximum(1, np.ceil(length / 0.25)).astype(int)
     t = np.concatenate([np.arange(k + 1) / k for k in pieces])
     i = np.repeat(np.arange(len(rim)), pieces + 1)
-    room, nearest = cKDTree(a[i] + t[:, None] * (b[i] - a[i])).query(centroids[inner])
+    room, nearest = cKDTree(p[i] + t[:, None] * (q[i] - p[i])).query(centroids[inner])
     edge = i[nearest]
-    return room, (b - a)[edge] / np.maximum(length[edge], 1e-12)[:, None]
+    return patch, room, (q - p)[edge] / np.maximum(length[edge], 1e-12)[:, None]
 
 
 def _spots(centroids: np.ndarray, room: np.ndarray, inner: np.ndarray) -> list[int]:
@@ -97,9 +109,9 @@ def _spots(centroids: np.ndarray, room: np.ndarray, inner: np.ndarray) -> list[i
 @dataclass(frozen=True)
 class _Spot:
     """A candidate spot and the inner side around it. point, normal (3,); axes : reading
-    directions (3,) to try; centroids (k, 3) of the inner faces near it at its level, xy (k, 2)
-    their coordinates in the spot's plane (basis e1 = axes[0], e2 = normal x e1), radius (k,)
-    their faces' farthest corner from the centroid; tree : cKDTree of xy."""
+    directions (3,) to try; centroids (k, 3) of the inner faces of its patch near it, xy (k, 2)
+    their coordinates in the spot's plane (basis (2, 3): e1 = axes[0], e2 = normal x e1),
+    corners (k, 3, 2) their corners' there; tree : cKDTree of xy."""
 
     point: np.ndarray
     normal: np.ndarray
@@ -107,20 +119,30 @@ class _Spot:
     basis: np.ndarray
     centroids: np.ndarray
     xy: np.ndarray
-    radius: np.ndarray
+    corners: np.ndarray
     tree: cKDTree
+    _along: dict = field(default_factory=dict, compare=False, repr=False)
 
     def plane(self, direction: np.ndarray) -> np.ndarray:
         """(2,) a vector of the spot's plane in its basis."""
         return self.basis @ direction
 
+    def along(self, axis: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Reading along axes[axis]: its direction r2 and the one across u2 (2,) in the plane,
+        and the faces' centroids' coordinates along and across it (k,) (kept)."""
+        if axis not in self._along:
+            r2 = self.plane(self.axes[axis])
+            u2 = np.array([-r2[1], r2[0]])
+            self._along[axis] = (r2, u2, self.xy @ r2, self.xy @ u2)
+        return self._along[axis]
+
 
 def _spot(point: np.ndarray, edge: np.ndarray, reach: float, inner_tree: cKDTree, inner_c: np.ndarray,
-          inner_n: np.ndarray, inner_a: np.ndarray, inner_r: np.ndarray) -> _Spot:
+          inner_n: np.ndarray, inner_a: np.ndarray, inner_tri: np.ndarray, same_patch: np.ndarray) -> _Spot:
     """The spot at ``point``: the mean inner normal near it; as reading directions the principal
     axes of the inner region around it (largest extent first), then along and across ``edge``
-    (the direction of the inner region's nearest edge); and the inner faces within ``reach`` mm
-    that lie at its level (off its plane by at most LEVEL + half the largest tilt a relief takes)."""
+    (the direction of the inner region's nearest edge); and the inner faces of its patch
+    (``same_patch``, (len(inner_c),) bool) within ``reach`` mm."""
     near = inner_tree.query_ball_point(point, NORMAL_RADIUS)
     normal = (inner_n[near] * inner_a[near, None]).sum(0)
     normal /= max(np.linalg.norm(normal), 1e-12)
@@ -141,11 +163,10 @@ def _spot(point: np.ndarray, edge: np.ndarray, reach: float, inner_tree: cKDTree
         axes = [e / np.linalg.norm(e)]
     basis = np.stack([axes[0], np.cross(normal, axes[0])])
     idx = np.asarray(inner_tree.query_ball_point(point, reach), dtype=np.int64)
-    d = inner_c[idx] - point
-    xy, off = d @ basis.T, d @ normal
-    level = np.abs(off) <= LEVEL + 0.5 * math.tan(math.radians(MAX_TILT)) * np.linalg.norm(xy, axis=1)
-    idx, xy = idx[level], xy[level]
-    return _Spot(point, normal, axes, basis, inner_c[idx], xy, inner_r[idx], cKDTree(xy))
+    idx = idx[same_patch[idx]]
+    xy = (inner_c[idx] - point) @ basis.T
+    corners = (inner_tri[idx] - point) @ basis.T
+    return _Spot(point, normal, axes, basis, inner_c[idx], xy, corners, cKDTree(xy))
 
 
 def _run(values: np.ndarray, size: float) -> float | None:
@@ -161,13 +182,12 @@ def _run(values: np.ndarray, size: float) -> float | None:
     return float(np.clip(0.0, lo + size / 2, hi - size / 2)) if hi - lo >= size else None
 
 
-def _centred(spot: _Spot, right: np.ndarray, width: float, height: float) -> np.ndarray | None:
-    """(2,) where in the spot's plane the text's centre goes: the middle of the inner region's
-    run along ``right`` through the spot (in the strip of the footprint's height), then across
-    it (in the strip of the footprint's width there); None if a run is too short."""
-    r2 = spot.plane(right)
-    u2 = np.array([-r2[1], r2[0]])
-    along, across = spot.xy @ r2, spot.xy @ u2
+def _centred(spot: _Spot, axis: int, width: float, height: float) -> np.ndarray | None:
+    """(2,) where in the spot's plane the text's centre goes, reading along axes[axis]: the
+    middle of the inner region's run along it through the spot (in the strip of the
+    footprint's height), then across it (in the strip of the footprint's width there); None
+    if a run is too short."""
+    r2, u2, along, across = spot.along(axis)
     t = _run(along[np.abs(across) <= height / 2], width)
     if t is None:
         return None
@@ -177,8 +197,8 @@ def _centred(spot: _Spot, right: np.ndarray, width: float, height: float) -> np.
 
 @functools.lru_cache(maxsize=256)
 def _stroke_points(text: str, height: float, line_width: float) -> np.ndarray:
-    """(k, 2) points along the text's stroke centre lines, at most STROKE_STEP mm apart (mm,
-    the footprint centred at the origin)."""
+    """(k, 2) points along the text's stroke centre lines, at most STROKE_STEP mm apart (mm, the
+    footprint centred at the origin)."""
     segs = text_segments(text, height, line_width)
     n = np.maximum(1, np.ceil(np.linalg.norm(segs[:, 1] - segs[:, 0], axis=1) / STROKE_STEP)).astype(int)
     t = np.concatenate([np.arange(k + 1) / k for k in n])
@@ -186,28 +206,45 @@ def _stroke_points(text: str, height: float, line_width: float) -> np.ndarray:
     return segs[i, 0] + t[:, None] * (segs[i, 1] - segs[i, 0])
 
 
-def _on_inner_side(spot: _Spot, centre: np.ndarray, right: np.ndarray, points: np.ndarray) -> bool:
+def _on_inner_side(spot: _Spot, centre: np.ndarray, axis: int, points: np.ndarray) -> bool:
     """Do all the text's stroke points (k, 2), centred at ``centre`` (2,) and reading along
-    ``right``, fall on inner faces at the spot's level (within a face's radius of its centroid,
-    in the plane)? A quick necessary test before measuring the surface."""
-    r2 = spot.plane(right)
-    q = centre + points[:, :1] * r2 + points[:, 1:] * np.array([-r2[1], r2[0]])
-    k = min(6, len(spot.xy))
-    if k == 0:
+    axes[axis], fall in the spot's patch (inside one of its faces, seen along the normal)? A
+    quick necessary test before measuring the surface."""
+    if len(spot.xy) == 0:
         return False
-    d, j = spot.tree.query(q, k=k)
-    d, j = d.reshape(len(q), k), j.reshape(len(q), k)
-    return bool(np.all(np.any(d <= spot.radius[j] + 0.05, axis=1)))
+    r2, u2 = spot.along(axis)[:2]
+    q = centre + points[:, :1] * r2 + points[:, 1:] * u2
+    k = min(8, len(spot.xy))
+    j = spot.tree.query(q, k=k)[1].reshape(len(q), k)
+    a, b, c = (spot.corners[j, m] for m in range(3))  # (len(q), k, 2)
+    p = q[:, None, :]
+
+    def side(u, v, w):  # twice the signed area of (u, v, w)
+        return (v[..., 0] - u[..., 0]) * (w[..., 1] - u[..., 1]) - (v[..., 1] - u[..., 1]) * (w[..., 0] - u[..., 0])
+
+    s0, s1, s2 = side(a, b, p), side(b, c, p), side(c, a, p)
+    tol = 1e-9
+    inside = ((s0 >= -tol) & (s1 >= -tol) & (s2 >= -tol)) | ((s0 <= tol) & (s1 <= tol) & (s2 <= tol))
+    return bool(inside.any(axis=1).all())
 
 
 def find_label_spot(vertices: np.ndarray, faces: np.ndarray, label: str, inner: np.ndarray, *,
                     heights: tuple[float, ...] = (4.0, MIN_HEIGHT), line_width: float = DEFAULT_LINE_WIDTH,
                     depth: float = 0.3, min_wall: float = 0.5) -> LabelSpot:
-    """The first spot on the part's inner faces that carries ``label`` (see the module docstring).
+    """The first spot of ``label_spots``; TesseraError (with the nearest miss's reason) if none."""
+    return next(iter(label_spots(vertices, faces, label, inner, heights=heights, line_width=line_width,
+                                 depth=depth, min_wall=min_wall)))
+
+
+def label_spots(vertices: np.ndarray, faces: np.ndarray, label: str, inner: np.ndarray, *,
+                heights: tuple[float, ...] = (4.0, MIN_HEIGHT), line_width: float = DEFAULT_LINE_WIDTH,
+                depth: float = 0.3, min_wall: float = 0.5) -> Iterator[LabelSpot]:
+    """The spots on the part's inner faces that carry ``label``, best first (see the module
+    docstring); when they run out, TesseraError with the nearest miss's reason.
 
     vertices : (n, 3) mm; faces : (m, 3) int; inner : (m,) bool, the faces that may carry it;
     heights : text heights to try, mm, largest first; depth, min_wall : the relief's depth and
-    the wall to keep under it, mm. TesseraError (with the nearest miss's reason) if none does.
+    the wall to keep under it, mm.
     """
     v = np.asarray(vertices, dtype=np.float64)
     f = np.asarray(faces, dtype=np.int64)
@@ -220,7 +257,7 @@ def find_label_spot(vertices: np.ndarray, faces: np.ndarray, label: str, inner: 
     area = 0.5 * np.linalg.norm(cross, axis=1)
     unit = cross / np.maximum(2 * area, 1e-300)[:, None]
     radius = np.linalg.norm(tri - centroids[:, None], axis=2).max(1)  # farthest corner from the centroid
-    room, edge = _inner_room(v, f, inner_idx, centroids)
+    patch, room, edge = _inner_patches(v, f, inner_idx, centroids)
     layouts = [(height, text, *text_size(text, height, line_width)) for height in heights
                for text in line_layouts(label)]
     reach = max(math.hypot(w, h) for _, _, w, h in layouts) + AXIS_RADIUS  # a text's centre may move along its run
@@ -236,11 +273,11 @@ def find_label_spot(vertices: np.ndarray, faces: np.ndarray, label: str, inner: 
                 continue
             if k not in spots:
                 spots[k] = _spot(centroids[inner_idx[k]], edge[k], reach, inner_tree, centroids[inner_idx],
-                                 unit[inner_idx], area[inner_idx], radius[inner_idx])
+                                 unit[inner_idx], area[inner_idx], tri[inner_idx], patch == patch[k])
             spot = spots[k]
-            for right in spot.axes:
-                centre = _centred(spot, right, w, h)
-                if centre is None or not _on_inner_side(spot, centre, right, points):
+            for axis, right in enumerate(spot.axes):
+                centre = _centred(spot, axis, w, h)
+                if centre is None or not _on_inner_side(spot, centre, axis, points):
                     continue
                 at = spot.point + centre @ spot.basis  # in the spot's plane, then onto the surface near it
                 at = at + ((spot.centroids[spot.tree.query(centre)[1]] - at) @ spot.normal) * spot.normal
@@ -252,7 +289,7 @@ def find_label_spot(vertices: np.ndarray, faces: np.ndarray, label: str, inner: 
                 fit = surface_fit(v, f[near], text, at, spot.normal, up, height=height, line_width=line_width,
                                   depth=depth, below=depth + min_wall, follow=True)
                 if fit.ok:
-                    return LabelSpot(text, float(height), at, spot.normal, up)
+                    yield LabelSpot(text, float(height), at, spot.normal, up, fit)
                 if fit.covered > best_cover:
                     best_cover, why = fit.covered, fit.reason
     if best_cover < 0:
