@@ -115,12 +115,15 @@ class LocalMargin:
     def __call__(self, points: np.ndarray) -> np.ndarray:
         out = np.zeros(len(points))
         for tree, heights in self.rounds:
+            near = np.flatnonzero(np.isfinite(tree.query(points, distance_upper_bound=self.radius, workers=-1)[0]))
+            if len(near) == 0:
+                continue
             k = min(16, len(heights))
-            dist, idx = tree.query(points, k=k, distance_upper_bound=self.radius, workers=-1)
-            dist, idx = np.asarray(dist).reshape(len(points), k), np.asarray(idx).reshape(len(points), k)
+            dist, idx = tree.query(points[near], k=k, distance_upper_bound=self.radius, workers=-1)
+            dist, idx = np.asarray(dist).reshape(len(near), k), np.asarray(idx).reshape(len(near), k)
             hit = np.isfinite(dist)
             bump = np.where(hit, heights[np.minimum(idx, len(heights) - 1)] * (1 - dist / self.radius), 0.0)
-            out += bump.max(axis=1)
+            out[near] += bump.max(axis=1)
         return out
 
 

@@ -116,10 +116,13 @@ class Decomposition:
 
 def part_entry(part: Part) -> dict:
     """A part's line in a report: name, kind, cell, counts, volume, watertight flag."""
-    check = check_solid(part.vertices, part.faces)
+    import manifold3d as m3d
+
+    man = part.manifold()
+    ok = man.status() == m3d.Error.NoError and not man.is_empty()
     return {"name": part.name, "kind": "shell" if part.cell >= 0 else "skeleton", "cell": part.cell,
             "vertices": int(len(part.vertices)), "faces": int(len(part.faces)), "volume_mm3": part.volume,
-            "watertight": bool(check.ok), "genus": check.genus}
+            "watertight": bool(ok), "genus": int(man.genus()) if ok else -1}
 
 
 def check_room(tess: Tessellation, params: DecomposeParams, per_cell_border: dict[int, float] | None = None) -> None:

@@ -21,7 +21,7 @@ from scipy.sparse.csgraph import connected_components
 
 from .errors import ParameterError, TesseraError
 from .inlay import InlayLayout
-from .solids import boundary_edges, check_solid, slab_between
+from .solids import boundary_edges, slab_between
 
 
 @dataclass(frozen=True)
@@ -36,11 +36,24 @@ class Part:
     volume: float
 
     def manifold(self):
-        """The part as a manifold3d Manifold (float32 vertices, as an STL keeps them)."""
-        import manifold3d as m3d
+        """The part as a manifold3d Manifold (float32 vertices, as an STL keeps them), built on
+        the first call and kept (a cache beside the fields: ``replace`` makes a part without)."""
+        man = self.__dict__.get("_manifold")
+        if man is None:
+            man = _stl_manifold(self.vertices, self.faces)
+            object.__setattr__(self, "_manifold", man)
+        return man
 
-        return m3d.Manifold(m3d.Mesh(vert_properties=np.asarray(self.vertices, dtype=np.float32),
-                                     tri_verts=np.asarray(self.faces, dtype=np.uint32)))
+    def __getstate__(self) -> dict:
+        return {k: v for k, v in self.__dict__.items() if k != "_manifold"}
+
+
+def _stl_manifold(vertices: np.ndarray, faces: np.ndarray):
+    """A manifold3d Manifold of a mesh (k, 3) mm, (f, 3), its vertices in float32 as an STL's."""
+    import manifold3d as m3d
+
+    return m3d.Manifold(m3d.Mesh(vert_properties=np.asarray(vertices, dtype=np.float32),
+                                 tri_verts=np.asarray(faces, dtype=np.uint32)))
 
 
 @dataclass(frozen=True)
@@ -120,11 +133,16 @@ SHELL_MARGIN = 0.04  # mm added to the clearance at the shell's edge, for the ch
 
 
 def _solid_part(name: str, vertices: np.ndarray, faces: np.ndarray, cell: int, what: str) -> Part:
-    check = check_solid(vertices, faces)
-    if not check.ok:
-        raise TesseraError(f"{what} is not a closed solid ({check.status}); it may be deeper than the surface's "
+    """A Part of a mesh that must be a closed solid (checked with its Manifold, which it keeps)."""
+    import manifold3d as m3d
+
+    man = _stl_manifold(vertices, faces)
+    if man.status() != m3d.Error.NoError or man.is_empty():
+        raise TesseraError(f"{what} is not a closed solid ({man.status()}); it may be deeper than the surface's "
                            "radius of curvature there: use a thinner shell or fewer steps")
-    return Part(name, vertices, faces, cell, check.volume)
+    part = Part(name, vertices, faces, cell, float(man.volume()))
+    object.__setattr__(part, "_manifold", man)
+    return part
 
 
 def _too_curved(layout: InlayLayout, keep: np.ndarray, depth: float, what: str) -> None:
