@@ -285,8 +285,14 @@ def gaps_below_shells(layout: InlayLayout, shell: float, clearance: float, keep:
         v = moving[check]
         seen = np.where(check, gap, seen[0]), np.where(check, last, seen[1])
         last = np.where(check, miter[moving], last)
-        step_top = TriangleDistance(top[step_faces], k=SLIVER_CANDIDATES) if step_top is None else step_top.moved(top[step_faces])
-        gap[check] = np.minimum(below(top[v], extra=own[0][check]), step_top(bottom[v], extra=own[1][check]))
+        if step_top is None:  # each vertex's candidates: its nearest centres then (the sheets move little)
+            step_top = TriangleDistance(top[step_faces], k=SLIVER_CANDIDATES)
+            rows = [np.concatenate([below.nearest_rows(top[moving]), own[0]], axis=1),
+                    np.concatenate([step_top.nearest_rows(bottom[moving]), own[1]], axis=1)]
+        else:
+            step_top = step_top.moved(top[step_faces])
+        at = np.flatnonzero(check)
+        gap[check] = np.minimum(below.among(top[v], rows[0], rows=at), step_top.among(bottom[v], rows[1], rows=at))
         # between the sheets' vertices the gap can dip lower (the sheets tilt against each other
         # across a face): each face's centre and edge midpoints count for its corners too
         for side, (faces, sheet, other) in enumerate(((step_faces, top, below), (layout.faces[over_rows], bottom, step_top))):
