@@ -1,12 +1,14 @@
 """Where a part's label goes: a spot on the part's inner side, a reading direction and a layout.
 
-The inner side is given as a mask of faces (those turned away from the model's outer surface).
-Candidate spots are inner faces far from the inner region's edge (at least SPREAD mm apart,
-the roomiest first). At each, the text reads along the inner region's longest extent around it
-(its principal axis: along a junction's arm), or across it. A label too long for one line is
-broken after a dash onto two or three lines. The first layout whose footprint the surface
-carries wins (``emboss.surface_fit`` with a relief that follows the surface, thickness under it
-included), trying the larger text height first and fewer lines first.
+The inner side is given as a mask of faces (those turned away from the model's outer surface);
+it falls into patches (faces joined through their edges: a riser between two levels parts
+them). Candidate spots are inner faces far from their patch's edge (at least SPREAD mm apart,
+the roomiest first). At each, the text may read along the patch's principal axes around it
+(along a junction's arm) or along and across the patch's nearest edge, centred on the patch's
+run in that direction. A label too long for one line is broken after a dash onto two or three
+lines. A quick test (every stroke point inside a face of the spot's patch) comes before the
+measurement (``emboss.surface_fit`` with a relief that follows the surface, the thickness under
+it included); the spots that pass come larger text first, fewer lines first.
 """
 
 from __future__ import annotations
