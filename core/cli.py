@@ -62,7 +62,7 @@ def _add_decompose_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--inlay", type=float, default=d.inlay, help=f"how much further each step reaches, mm (default {d.inlay:g})")
     p.add_argument("--clearance", type=float, default=d.clearance,
                    help=f"gap between shell and skeleton, mm (default {d.clearance:g}, MJF PA12)")
-    p.add_argument("--mould", action="store_true", help="mould variant: no steps, the shells held at their sides")
+    p.add_argument("--mould", action="store_true", help="mould variant: no steps (the snaps that would hold its shells are not built yet)")
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -351,6 +351,8 @@ def _print_fabrication(report: dict, out: Path) -> None:
           f"{report['connectors_joined']} connectors joined; see {out / 'assembly.md'}")
     for name in ("parts", "builds", "parts.csv", "parts.json", "assembly.md", "cuts.json", "report.json"):
         print(f"  {out / name}")
+    for warning in report.get("warnings", []):
+        log.warning("%s", warning)
 
 
 def cmd_demo(args) -> int:

@@ -49,6 +49,16 @@ def assembly_order(fab: Fabrication) -> list[str]:
     return order
 
 
+MOULD_NOT_HELD = ("mould variant: nothing holds the shells in the skeleton yet (the snaps on their sides are "
+                  "not built): each sits in the top layer with the clearance around it and no step under it; "
+                  "glue the shells in, or decompose without --mould to seat them on steps")
+
+
+def fabrication_warnings(fab: Fabrication) -> list[str]:
+    """What a user must know before printing these parts (e.g. the mould variant's loose shells)."""
+    return [MOULD_NOT_HELD] if fab.decomposition.params.mould else []
+
+
 def fabrication_report(fab: Fabrication, builds: list[dict] | None = None) -> dict:
     """The report of a fabrication (JSON-ready): parameters, counts, every cut and its connector
     outcome, label notes, assembly wavefronts, builds (``builds``: their entries with files, else
@@ -65,6 +75,7 @@ def fabrication_report(fab: Fabrication, builds: list[dict] | None = None) -> di
                   "parts": list(c.parts) if c.parts else None, "connector": c.connector} for c in fab.cuts],
         "connectors_joined": sum(1 for c in fab.cuts if c.connector == "joined"),
         "label_notes": fab.label_notes,
+        "warnings": fabrication_warnings(fab),
         "assembly_wavefront": fab.order_comparison,
         "builds": builds,
         "timings_s": fab.timings,

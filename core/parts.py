@@ -8,7 +8,8 @@ the outer surface, T shell, C clearance, R rise, I inlay):
     step k       x <= k I             T + C + (k - 1) R <= z <= T + C + k R
 
 so the shell sits in the top layer's inlay with C at its sides and C above step 1. The mould
-variant has no steps: the top layer alone, T + R deep, holds the shells by snaps at their sides.
+variant has no steps: the top layer alone, T + R deep, is to hold the shells by snaps at their
+sides (not built yet: ``fabfiles.fabrication_warnings``).
 """
 
 from __future__ import annotations
@@ -66,7 +67,8 @@ class DecomposeParams:
     rise : thickness of each step
     inlay : how much further each step reaches under the shell
     clearance : gap between a shell and the skeleton, sideways and below
-    mould : no steps (the mould-like variant: shells held by snaps at their sides)
+    mould : no steps (the mould-like variant; the snaps that would hold its shells at their sides are
+        not built yet, ``fabfiles.fabrication_warnings`` says so)
     """
 
     border: float = 4.0

@@ -200,3 +200,13 @@ def test_a_cut_too_narrow_for_its_arm_is_widened_on_that_piece_only():
         assert mesh.is_watertight and mesh.is_winding_consistent, p.name
     assert any(np.array_equal(p.vertices, untouched.vertices) for p in pieces)
     assert sum(p.volume for p in pieces) == pytest.approx(2 * 24 * 3 * 40 - 24 * 3 * 0.14, rel=1e-3)
+
+
+def test_the_mould_variants_loose_shells_are_reported(fab):
+    from types import SimpleNamespace
+
+    from core.fabfiles import MOULD_NOT_HELD, fabrication_report, fabrication_warnings
+
+    assert fabrication_report(fab)["warnings"] == []  # shells seated on steps
+    mould = SimpleNamespace(decomposition=SimpleNamespace(params=SimpleNamespace(mould=True)))
+    assert fabrication_warnings(mould) == [MOULD_NOT_HELD]
