@@ -116,6 +116,8 @@ def _parser() -> argparse.ArgumentParser:
     fb.add_argument("--connector", default="snap", help="snap (default: printed PA12 snap-fit), bolt:M2..M5[:fit], pin or none")
     fb.add_argument("--spacing", type=float, default=3.0, help="gap between packed parts, mm (default 3)")
     fb.add_argument("--no-labels", action="store_true", help="do not deboss the numbers")
+    fb.add_argument("--label-height", type=float, default=4.0,
+                    help="height of the debossed numbers, mm (>= 3; 3 where the larger does not fit; default 4)")
     fb.add_argument("-o", "--output", required=True, help="output folder")
     fb.add_argument("--json", action="store_true", help="print the report as JSON on stdout")
 
@@ -328,7 +330,7 @@ def cmd_fabricate(args) -> int:
         raise TesseraError(f"{out}: exists and is not a folder; give a folder for the parts")
     params = _decompose_params(args)
     fparams = FabricateParams(build_volume=tuple(args.build_volume), cuts=args.cuts, connector=args.connector,
-                              spacing=args.spacing, labels=not args.no_labels)
+                              spacing=args.spacing, labels=not args.no_labels, label_height=args.label_height)
     if fparams.cuts not in ("all", "fit") and not Path(fparams.cuts).is_file():
         raise TesseraError(f"--cuts {fparams.cuts}: not 'all', 'fit' or an existing cuts file")
     tess = _source_tessellation(args, not args.quiet)

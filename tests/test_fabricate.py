@@ -164,7 +164,7 @@ def test_cli_reads_back_its_cuts_file_with_a_cut_switched_off(cli_run, tmp_path)
 
 def test_cli_refuses_bad_input_before_work(tmp_path):
     for argv, word in ((["--connector", "glue"], "connector"), (["--build-volume", "0", "1", "1"], "build-volume"),
-                       (["--cuts", str(tmp_path / "missing.json")], "cuts")):
+                       (["--cuts", str(tmp_path / "missing.json")], "cuts"), (["--label-height", "2"], "label height")):
         code, _, stderr = run_cli(["-q", "fabricate", "default", "--cells", "8", "-o", str(tmp_path / "x"), *argv])
         assert code == 2 and word in stderr, stderr
 
