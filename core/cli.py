@@ -285,6 +285,8 @@ def cmd_decompose(args) -> int:
     tess = _source_tessellation(args, not args.quiet)
     dec = decompose(tess, params, get_backend(args.backend), progress=_StageProgress(not args.quiet, "decompose"))
     report = write_decomposition(dec, out, png=args.png)
+    for warning in report["warnings"]:
+        log.warning("%s", warning)
     if report["border_width_mm"]["min"] < params.border - 0.05:
         log.warning("the skeleton is only %.2f mm wide in places (not %g mm): a border stopped retreating where its "
                     "cell meets its neighbours (see border_width_mm in report.json)", report["border_width_mm"]["min"],

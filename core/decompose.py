@@ -109,9 +109,20 @@ class Decomposition:
             "narrow_steps_mm": {str(c): float(w) for c, w in enumerate(self.inlays if self.inlays is not None else [])
                                 if w < self.params.inlay - 1e-9},
             "floored_cells": [] if self.floored is None else [int(c) for c in np.flatnonzero(self.floored)],
+            "warnings": params_warnings(self.params),
             "parts": [part_entry(p) for p in self.parts],
             "timings_s": dict(self.timings),
         }
+
+
+MOULD_NOT_HELD = ("mould variant: nothing holds the shells in the skeleton yet (the snaps on their sides are "
+                  "not built): each sits in the top layer with the clearance around it and no step under it; "
+                  "glue the shells in, or decompose without --mould to seat them on steps")
+
+
+def params_warnings(params: DecomposeParams) -> list[str]:
+    """What a user must know before printing parts made with these parameters."""
+    return [MOULD_NOT_HELD] if params.mould else []
 
 
 def part_entry(part: Part) -> dict:

@@ -12,6 +12,7 @@ import numpy as np
 
 from .atomic import write_text
 from .cuts import write_cuts
+from .decompose import params_warnings
 from .export import write_build_3mf, write_stl
 from .fabricate import Fabrication, label_numbers
 from .labels import bin_of
@@ -49,14 +50,10 @@ def assembly_order(fab: Fabrication) -> list[str]:
     return order
 
 
-MOULD_NOT_HELD = ("mould variant: nothing holds the shells in the skeleton yet (the snaps on their sides are "
-                  "not built): each sits in the top layer with the clearance around it and no step under it; "
-                  "glue the shells in, or decompose without --mould to seat them on steps")
-
-
 def fabrication_warnings(fab: Fabrication) -> list[str]:
-    """What a user must know before printing these parts (e.g. the mould variant's loose shells)."""
-    return [MOULD_NOT_HELD] if fab.decomposition.params.mould else []
+    """What a user must know before printing these parts (``decompose.params_warnings``: the
+    mould variant's loose shells)."""
+    return params_warnings(fab.decomposition.params)
 
 
 def fabrication_report(fab: Fabrication, builds: list[dict] | None = None) -> dict:

@@ -205,7 +205,8 @@ def test_a_cut_too_narrow_for_its_arm_is_widened_on_that_piece_only():
 def test_the_mould_variants_loose_shells_are_reported(fab):
     from types import SimpleNamespace
 
-    from core.fabfiles import MOULD_NOT_HELD, fabrication_report, fabrication_warnings
+    from core.decompose import MOULD_NOT_HELD
+    from core.fabfiles import fabrication_report, fabrication_warnings
 
     assert fabrication_report(fab)["warnings"] == []  # shells seated on steps
     mould = SimpleNamespace(decomposition=SimpleNamespace(params=SimpleNamespace(mould=True)))

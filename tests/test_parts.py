@@ -97,10 +97,13 @@ def test_report_compares_with_a_solid_skin(dec):
 
 
 def test_mould_variant_has_no_steps(tess):
+    from core.decompose import MOULD_NOT_HELD
+
     d = decompose(tess, DecomposeParams(mould=True), backend("numpy"))
     assert len(d.skeleton) == 1 and _manifold(d.skeleton[0]).genus() == tess.n_cells - 1
-    stepped = decompose(tess, PARAMS, backend("numpy")).skeleton[0].volume
-    assert d.skeleton[0].volume < stepped
+    stepped = decompose(tess, PARAMS, backend("numpy"))
+    assert d.skeleton[0].volume < stepped.skeleton[0].volume
+    assert d.report()["warnings"] == [MOULD_NOT_HELD] and stepped.report()["warnings"] == []  # its shells are loose
 
 
 def test_bad_parameters_are_refused_before_any_work(tess, monkeypatch):
