@@ -500,6 +500,7 @@ def _deboss_labels(parts: list[Part], labels: list[str], dec: Decomposition,
     from .emboss import deboss
     from .label_spot import label_spots
     from .packing import mesh_volume
+    from .solids import face_normals
 
     layout = dec.layout
     outer_tree = cKDTree(layout.vertices[layout.faces].mean(1))
@@ -507,11 +508,8 @@ def _deboss_labels(parts: list[Part], labels: list[str], dec: Decomposition,
     out = []
     for part, label in zip(parts, labels):
         v, f = part.vertices, part.faces
-        tri = v[f]
-        normal = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-        normal /= np.maximum(np.linalg.norm(normal, axis=1, keepdims=True), 1e-300)
-        outer = layout.face_normal[outer_tree.query(tri.mean(1), workers=-1)[1]]
-        inner = np.einsum("ij,ij->i", normal, outer) < -INNER_COS
+        outer = layout.face_normal[outer_tree.query(v[f].mean(1), workers=-1)[1]]
+        inner = np.einsum("ij,ij->i", face_normals(v, f)[0], outer) < -INNER_COS
         done, failed = None, ""
         try:
             for tries, spot in enumerate(label_spots(v, f, label, inner, heights=heights, depth=LABEL_DEPTH), 1):

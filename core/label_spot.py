@@ -26,6 +26,7 @@ from scipy.spatial import cKDTree
 
 from .emboss import DEFAULT_LINE_WIDTH, MIN_HEIGHT, SurfaceFit, surface_fit, text_segments, text_size
 from .errors import TesseraError
+from .solids import boundary_edges, face_normals
 
 SPREAD = 3.0       # mm between candidate spots
 MAX_SPOTS = 10     # candidate spots tried per part
@@ -82,18 +83,23 @@ def _inner_patches(vertices: np.ndarray, faces: np.ndarray, inner: np.ndarray,
     a, b = order[same] // 3, order[same + 1] // 3  # the two inner faces on one edge
     graph = sp.coo_matrix((np.ones(len(a)), (a, b)), shape=(len(inner), len(inner)))
     patch = connected_components(graph, directed=False)[1]
-    uniq, count = np.unique(key, return_counts=True)
-    rim = np.column_stack(np.divmod(uniq[count == 1], len(vertices)))
+    rim = np.unique(np.sort(boundary_edges(faces[inner]), axis=1), axis=0)  # undirected: each edge low -> high
     if len(rim) == 0:
         return patch, np.full(len(inner), np.inf), np.zeros((len(inner), 3))
     p, q = vertices[rim[:, 0]], vertices[rim[:, 1]]
-    length = np.linalg.norm(q - p, axis=1)
-    pieces = np.maximum(1, np.ceil(length / 0.25)).astype(int)
-    t = np.concatenate([np.arange(k + 1) / k for k in pieces])
-    i = np.repeat(np.arange(len(rim)), pieces + 1)
-    room, nearest = cKDTree(p[i] + t[:, None] * (q[i] - p[i])).query(centroids[inner])
-    edge = i[nearest]
-    return patch, room, (q - p)[edge] / np.maximum(length[edge], 1e-12)[:, None]
+    samples, owner = _points_along(p, q, 0.25)
+    room, nearest = cKDTree(samples).query(centroids[inner])
+    edge = (q - p)[owner[nearest]]
+    return patch, room, edge / np.maximum(np.linalg.norm(edge, axis=1), 1e-12)[:, None]
+
+
+def _points_along(a: np.ndarray, b: np.ndarray, step: float) -> tuple[np.ndarray, np.ndarray]:
+    """Points along segments a -> b (k, d), ends included, at most ``step`` mm apart, and the
+    segment each lies on."""
+    n = np.maximum(1, np.ceil(np.linalg.norm(b - a, axis=1) / step)).astype(int)
+    t = np.concatenate([np.arange(k + 1) / k for k in n])
+    i = np.repeat(np.arange(len(a)), n + 1)
+    return a[i] + t[:, None] * (b[i] - a[i]), i
 
 
 def _spots(centroids: np.ndarray, room: np.ndarray, inner: np.ndarray) -> list[int]:
@@ -202,10 +208,7 @@ def _stroke_points(text: str, height: float, line_width: float) -> np.ndarray:
     """(k, 2) points along the text's stroke centre lines, at most STROKE_STEP mm apart (mm, the
     footprint centred at the origin)."""
     segs = text_segments(text, height, line_width)
-    n = np.maximum(1, np.ceil(np.linalg.norm(segs[:, 1] - segs[:, 0], axis=1) / STROKE_STEP)).astype(int)
-    t = np.concatenate([np.arange(k + 1) / k for k in n])
-    i = np.repeat(np.arange(len(segs)), n + 1)
-    return segs[i, 0] + t[:, None] * (segs[i, 1] - segs[i, 0])
+    return _points_along(segs[:, 0], segs[:, 1], STROKE_STEP)[0]
 
 
 def _on_inner_side(spot: _Spot, centre: np.ndarray, axis: int, points: np.ndarray) -> bool:
@@ -255,9 +258,7 @@ def label_spots(vertices: np.ndarray, faces: np.ndarray, label: str, inner: np.n
         raise TesseraError("the part has no inner face to carry its label")
     tri = v[f]
     centroids = tri.mean(1)
-    cross = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-    area = 0.5 * np.linalg.norm(cross, axis=1)
-    unit = cross / np.maximum(2 * area, 1e-300)[:, None]
+    unit, area = face_normals(v, f)
     radius = np.linalg.norm(tri - centroids[:, None], axis=2).max(1)  # farthest corner from the centroid
     patch, room, edge = _inner_patches(v, f, inner_idx, centroids)
     layouts = [(height, text, *text_size(text, height, line_width)) for height in heights

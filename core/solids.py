@@ -17,6 +17,13 @@ from .distance import TriangleDistance
 from .errors import TesseraError
 
 
+def face_normals(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Unit normals (m, 3) of the faces (m, 3) by their winding, and their areas (m,) mm^2."""
+    cross = np.cross(vertices[faces[:, 1]] - vertices[faces[:, 0]], vertices[faces[:, 2]] - vertices[faces[:, 0]])
+    double = np.linalg.norm(cross, axis=1)
+    return cross / np.maximum(double, 1e-300)[:, None], 0.5 * double
+
+
 def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """Area-weighted unit vertex normals. vertices : (n, 3) mm; faces : (m, 3); returns (n, 3)."""
     fn = np.cross(vertices[faces[:, 1]] - vertices[faces[:, 0]], vertices[faces[:, 2]] - vertices[faces[:, 0]])
