@@ -71,19 +71,19 @@ def rim_gaps(layout: InlayLayout, depth: float, gap: float = 0.0,
                                             np.stack([top[b], foot[a], top[a]], axis=1)]))
     if len(band):
         floor = layout.vertices + layout.directions * np.minimum(bottom + (layout.miter - 1) * gap, layout.limit)[:, None]
-        under = TriangleDistance(floor[band])
-        return _gaps_along_rim(layout, rim, lambda p: np.minimum(wall(p), under(p)), depth, DEPTH_SAMPLES)
-    return _gaps_along_rim(layout, rim, wall, depth, DEPTH_SAMPLES)
+        return _gaps_along_rim(layout, rim, [wall, TriangleDistance(floor[band])], depth, DEPTH_SAMPLES)
+    return _gaps_along_rim(layout, rim, [wall], depth, DEPTH_SAMPLES)
 
 
 
-def _gaps_along_rim(layout: InlayLayout, rim: np.ndarray, distance, depth: float, shares) -> RimGaps:
-    """Gaps from points on the shells' side walls as built to what ``distance`` (points (p, 3) ->
-    (p,) mm) measures: each rim edge (a, b) walls down to ``depth`` mm with the shell's two
-    triangles (a, a', b') and (a, b', b) (primes at depth), sampled at SAMPLES along the edge, at
-    the surface and at ``shares`` of the wall's height. Where the offset directions turn along
-    the rim the two triangles fold, and the wall bulges off the straight lines between its
-    corners."""
+def _gaps_along_rim(layout: InlayLayout, rim: np.ndarray, sets: list, depth: float, shares) -> RimGaps:
+    """Gaps from points on the shells' side walls as built to the nearest triangle of ``sets``
+    (``distance.TriangleDistance``): each rim edge (a, b) walls down to ``depth`` mm with the
+    shell's two triangles (a, a', b') and (a, b', b) (primes at depth), sampled at SAMPLES along
+    the edge, at the surface and at ``shares`` of the wall's height. Where the offset directions
+    turn along the rim the two triangles fold, and the wall bulges off the straight lines between
+    its corners. The points of one sample's column, at most half the depth from its middle, share
+    the candidates COLUMN_CANDIDATES times a set's k nearest the middle."""
     top = layout.vertices
     bottom = top + layout.displacement(depth)
     a, b = rim[:, 0], rim[:, 1]
@@ -95,9 +95,18 @@ def _gaps_along_rim(layout: InlayLayout, rim: np.ndarray, distance, depth: float
         second = top[a][:, None] + s * (top[b] - top[a])[:, None] + t * (bottom[b] - top[b])[:, None]
         return np.where(t >= s, first, second).reshape(-1, 3)
 
+    middle = wall(0.5 * max(shares))
+    rows = [near.nearest_rows(middle, COLUMN_CANDIDATES * near.k) for near in sets]
+
+    def distance(points: np.ndarray) -> np.ndarray:
+        return np.min([near.among(points, r) for near, r in zip(sets, rows)], axis=0)
+
     g0 = distance(wall(0.0))
     g1 = np.min([distance(wall(share)) for share in shares], axis=0)
     return RimGaps(wall(0.0), np.minimum(g0, g1), float(g0.min()), float(g1.min()))
+
+
+COLUMN_CANDIDATES = 3  # a rim column's candidates: this many times the nearest a single point takes
 
 
 class LocalMargin:
@@ -111,6 +120,15 @@ class LocalMargin:
     def add(self, sites: np.ndarray, heights: np.ndarray) -> None:
         if len(sites):
             self.rounds.append((cKDTree(sites), np.asarray(heights, dtype=np.float64)))
+
+    def unchanged_by_last(self, points: np.ndarray, pad: float) -> np.ndarray:
+        """(p,) bool: the points (p, 3) farther than the radius plus ``pad`` mm from every site
+        of the last addition (there, and within ``pad`` of them, the margin is what it was
+        before it)."""
+        if not self.rounds:
+            return np.ones(len(points), dtype=bool)
+        tree = self.rounds[-1][0]
+        return ~np.isfinite(tree.query(points, distance_upper_bound=self.radius + pad, workers=-1)[0])
 
     def __call__(self, points: np.ndarray) -> np.ndarray:
         out = np.zeros(len(points))
@@ -137,10 +155,11 @@ def cut_shells_with_clearance(steps: InlayLayout, clearance: float, depth: float
     elsewhere the cut is what was measured before), ``bottom`` the skeleton's depth (see
     :func:`rim_gaps`). Returns the layout (shell column first), the last measurement and the
     margin used; the caller decides what a remaining shortfall means."""
+    corners = steps.vertices[steps.faces]
+    lengths = np.linalg.norm(corners - np.roll(corners, 1, axis=1), axis=2)
     if margin is None:
-        edges = steps.vertices[steps.faces]
-        h = float(np.median(np.linalg.norm(edges[:, 0] - edges[:, 1], axis=1)))
-        margin = LocalMargin(radius=max(3 * h, 4 * clearance))
+        margin = LocalMargin(radius=max(3 * float(np.median(lengths[:, 0])), 4 * clearance))
+    longest = float(lengths.max(initial=0.0))
     layout = steps.cut(start, margin, first=True)
     gaps = rim_gaps(layout, depth, clearance, near=None if moved is None else (moved, 1.5 * margin.radius),
                     bottom=bottom)
@@ -153,7 +172,8 @@ def cut_shells_with_clearance(steps: InlayLayout, clearance: float, depth: float
         heights = _secant_heights(sites, gap, clearance + 2 * TARGET_SLACK, last, margin.radius / 2)
         margin.add(sites, heights)
         last = (cKDTree(sites), gap, heights)
-        layout = steps.cut(start, margin, first=True)
+        # the margin grew only near the sites: elsewhere the cut crosses the edges where it did
+        layout = steps.cut(start, margin, first=True, again=(layout, margin.unchanged_by_last(steps.vertices, longest)))
         gaps = rim_gaps(layout, depth, clearance, near=(sites, 1.5 * margin.radius), bottom=bottom)
     return layout, gaps, margin
 
@@ -191,7 +211,7 @@ def wall_gaps(layout: InlayLayout, skeleton_vertices: np.ndarray, skeleton_faces
     rim = layout.rim_edges(0)
     if len(rim) == 0:
         return RimGaps(np.zeros((0, 3)), np.zeros(0), np.inf, np.inf)
-    return _gaps_along_rim(layout, rim, TriangleDistance(skeleton_vertices[skeleton_faces]), depth, DEPTH_SAMPLES)
+    return _gaps_along_rim(layout, rim, [TriangleDistance(skeleton_vertices[skeleton_faces])], depth, DEPTH_SAMPLES)
 
 
 # --------------------------------------------------------------------------- below the shells

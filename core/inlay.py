@@ -44,6 +44,8 @@ class InlayLayout:
     to_border : the distance to the border (points (p, 3) mm, their cells (p,)) -> (p,) mm
     retreat : (m,) bool or None, faces under a shell that the steps leave out (no room below the
         shell there: ``parts.step_retreat``); None before the shells' edge is cut
+    last_cut : (edges (k, 2), t (k,)): where the last cut crossed its parent layout's edges (its
+        last k vertices), for a later cut of the same parent (``cut(again=...)``)
     """
 
     vertices: np.ndarray
@@ -60,6 +62,7 @@ class InlayLayout:
     offsets: tuple[float, ...]
     to_border: SegmentDistance
     retreat: np.ndarray | None = None
+    last_cut: tuple[np.ndarray, np.ndarray] | None = None
 
     def displacement(self, depth: float, gap: float = 0.0) -> np.ndarray:
         """(n, 3) mm: each vertex moved ``depth`` inward plus a mitred ``gap`` (which stays at
@@ -85,10 +88,14 @@ class InlayLayout:
         return inside if level < 0 or self.retreat is None else inside & ~self.retreat
 
     def cut(self, offset: float, extra: Callable[[np.ndarray], np.ndarray] | None = None,
-            first: bool = False, scale: np.ndarray | None = None) -> "InlayLayout":
+            first: bool = False, scale: np.ndarray | None = None,
+            again: tuple["InlayLayout", np.ndarray] | None = None) -> "InlayLayout":
         """This layout cut once more, at ``offset`` mm from the border plus ``extra(points (p, 3))``
         mm where given (a local margin, >= 0, smooth); its column goes last (or first). ``scale``
-        (cells,) > 0: each cell's factor on ``offset`` (narrower steps in small cells)."""
+        (cells,) > 0: each cell's factor on ``offset`` (narrower steps in small cells). ``again``:
+        (an earlier cut of this layout at the same offset and scale, (n,) bool this layout's
+        vertices around which ``extra`` is unchanged since, along every edge from them): the
+        earlier cut's crossings of edges between two such vertices are kept."""
         if not offset > 0:
             raise TesseraError(f"inlay offsets must be > 0 mm, got {offset}")
         more = extra or (lambda p: np.zeros(len(p)))
@@ -100,7 +107,12 @@ class InlayLayout:
             return self.to_border(points, cells) / per_cell[cells] - more(points)
 
         values = np.where(dist < 0, -1.0, dist / per_cell[vcell] - more(self.vertices))
-        s = split_by_level(self.vertices, self.faces, values, offset, exact=exact)
+        known = None
+        if again is not None and again[0].last_cut is not None:
+            (edges, t), settled = again[0].last_cut, again[1]
+            keep = settled[edges[:, 0]] & settled[edges[:, 1]]
+            known = (edges[keep], t[keep])
+        s = split_by_level(self.vertices, self.faces, values, offset, exact=exact, known=known)
         a, b = s.parents[:, 0], s.parents[:, 1]
         new_cell = vcell[np.where(dist[a] >= dist[b], a, b)]
         new_pts = s.vertices[len(self.vertices):]
@@ -111,7 +123,8 @@ class InlayLayout:
         return InlayLayout(s.vertices, s.faces, s.interpolate(self.directions), s.interpolate(self.miter),
                            np.concatenate([dist, new_dist]), self.fold[s.source], self.face_normal[s.source],
                            _edge_min(self.limit, s.parents),
-                           np.concatenate([vcell, new_cell]), self.cell[s.source], beyond, offsets, self.to_border)
+                           np.concatenate([vcell, new_cell]), self.cell[s.source], beyond, offsets, self.to_border,
+                           last_cut=(s.parents, s.weights))
 
     def aligned_to_border(self, reach: float, blend: float) -> "InlayLayout":
         """This layout with the offset directions of every vertex within ``reach`` mm of the border

@@ -41,17 +41,36 @@ class LevelSplit:
         return np.concatenate([values, (1 - t) * values[a] + t * values[b]])
 
 
+def _rows_of(edges: np.ndarray, table: np.ndarray, n: int) -> np.ndarray:
+    """(k,) the row of each sorted vertex pair of ``edges`` (k, 2) in ``table`` (j, 2), -1 where
+    absent; n: the vertex count."""
+    key = edges[:, 0].astype(np.int64) * n + edges[:, 1]
+    table_key = table[:, 0].astype(np.int64) * n + table[:, 1]
+    order = np.argsort(table_key)
+    pos = np.minimum(np.searchsorted(table_key, key, sorter=order), len(order) - 1)
+    row = order[pos]
+    return np.where(table_key[row] == key, row, -1)
+
+
+ROOT_ITERATIONS = 6   # evaluations of the exact function per cut edge at most
+ROOT_TOLERANCE = 1e-9  # mm: an edge whose value is this near the level is done
+
+
 def split_by_level(vertices: np.ndarray, faces: np.ndarray, f: np.ndarray, level: float = 0.0,
                    snap: float = 1e-9, exact: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None,
-                   iterations: int = 4) -> LevelSplit:
+                   iterations: int = ROOT_ITERATIONS,
+                   known: tuple[np.ndarray, np.ndarray] | None = None) -> LevelSplit:
     """Cut along ``f == level``. vertices : (n, 3); faces : (m, 3); f : (n,) float.
 
     Values within ``snap`` of the level are moved just above it, so no new vertex lands on an
     existing one (no zero-area slivers) and each vertex has a side. Where ``f`` is a sampled
     function that can be evaluated anywhere, ``exact(points (k, 3), edges (k, 2)) -> (k,)``
     (``edges``: the input vertices of the edge each point lies on) moves each new vertex onto the
-    true level set along its edge (``iterations`` steps of regula falsi within the edge's
-    bracket), instead of the linear interpolation's crossing.
+    true level set along its edge (at most ``iterations`` steps of the Illinois regula falsi
+    within the edge's bracket, each edge until its value is within ROOT_TOLERANCE of the level),
+    instead of the linear interpolation's crossing. ``known``: (edges (j, 2) sorted pairs, their
+    t (j,)) where an earlier split of the same mesh found the root and ``exact`` has not changed
+    since: kept, not searched again.
     """
     s = np.asarray(f, dtype=np.float64) - level
     s = np.where(np.abs(s) < snap, snap, s)
@@ -63,8 +82,14 @@ def split_by_level(vertices: np.ndarray, faces: np.ndarray, f: np.ndarray, level
     edges, inverse = np.unique(key[crossing], axis=0, return_inverse=True)
     t = s[edges[:, 0]] / (s[edges[:, 0]] - s[edges[:, 1]])
     if exact is not None and len(edges):
-        t = _root_on_edges(vertices[edges[:, 0]], vertices[edges[:, 1]], s[edges[:, 0]], s[edges[:, 1]],
-                           lambda p: exact(p, edges) - level, t, iterations)
+        search = np.ones(len(edges), dtype=bool)
+        if known is not None and len(known[0]):
+            at = _rows_of(edges, known[0], n)
+            search = at < 0
+            t[~search] = known[1][at[~search]]
+        e = edges[search]
+        t[search] = _root_on_edges(vertices[e[:, 0]], vertices[e[:, 1]], s[e[:, 0]], s[e[:, 1]],
+                                   lambda p, which: exact(p, e[which]) - level, t[search], iterations)
     new_v = (1 - t)[:, None] * vertices[edges[:, 0]] + t[:, None] * vertices[edges[:, 1]]
     mid = np.full(len(fe), -1, dtype=np.int64)
     mid[np.flatnonzero(crossing)] = n + inverse.ravel()
@@ -93,18 +118,33 @@ def split_by_level(vertices: np.ndarray, faces: np.ndarray, f: np.ndarray, level
 
 
 def _root_on_edges(pa: np.ndarray, pb: np.ndarray, fa: np.ndarray, fb: np.ndarray,
-                   func: Callable[[np.ndarray], np.ndarray], t: np.ndarray, iterations: int) -> np.ndarray:
-    """Regula falsi along edges pa -> pb (k, 3) with f(pa) = fa, f(pb) = fb of opposite signs,
-    starting from t (k,); returns the refined t, kept strictly inside (0, 1)."""
+                   func: Callable[[np.ndarray, np.ndarray], np.ndarray], t: np.ndarray, iterations: int) -> np.ndarray:
+    """The root of f along edges pa -> pb (k, 3) with f(pa) = fa, f(pb) = fb of opposite signs,
+    from t (k,): the Illinois variant of regula falsi (the end kept twice in a row has its value
+    halved, so a curved f does not stall on one side), ``func(points (j, 3), edges (j,))`` evaluated
+    only on the edges not yet within ROOT_TOLERANCE. Returns t, kept strictly inside (0, 1)."""
+    t = t.astype(np.float64).copy()
     lo, hi = np.zeros_like(t), np.ones_like(t)
     flo, fhi = fa.astype(np.float64), fb.astype(np.float64)
+    kept = np.zeros(len(t), dtype=np.int8)    # +1: lo kept last time, -1: hi kept last time
+    live = np.arange(len(t))
     for _ in range(iterations):
-        ft = func((1 - t)[:, None] * pa + t[:, None] * pb)
-        same = np.sign(ft) == np.sign(flo)
-        lo, flo = np.where(same, t, lo), np.where(same, ft, flo)
-        hi, fhi = np.where(same, hi, t), np.where(same, fhi, ft)
-        denom = flo - fhi
-        t = np.where(np.abs(denom) > 0, lo + (hi - lo) * flo / np.where(denom == 0, 1, denom), t)
+        if len(live) == 0:
+            break
+        tl = t[live]
+        ft = func((1 - tl)[:, None] * pa[live] + tl[:, None] * pb[live], live)
+        done = np.abs(ft) <= ROOT_TOLERANCE
+        same = np.sign(ft) == np.sign(flo[live])            # the root lies between t and hi
+        keep = np.where(same, -1, 1).astype(np.int8)         # which old end stays
+        halve = keep == kept[live]
+        lo[live], flo[live] = np.where(same, tl, lo[live]), np.where(same, ft, np.where(halve, 0.5 * flo[live], flo[live]))
+        hi[live], fhi[live] = np.where(same, hi[live], tl), np.where(same, np.where(halve, 0.5 * fhi[live], fhi[live]), ft)
+        kept[live] = keep
+        f0, f1 = flo[live], fhi[live]
+        denom = f0 - f1
+        step = lo[live] + (hi[live] - lo[live]) * f0 / np.where(denom == 0, 1, denom)
+        t[live] = np.where(done, tl, np.where(np.abs(denom) > 0, step, tl))
+        live = live[~done]
     return np.clip(t, 1e-6, 1 - 1e-6)
 
 

@@ -41,8 +41,12 @@ def boundary_edges(faces: np.ndarray) -> np.ndarray:
         return e.reshape(0, 2)
     n = int(e.max()) + 1
     key = np.minimum(e[:, 0], e[:, 1]).astype(np.int64) * n + np.maximum(e[:, 0], e[:, 1])
-    _, inverse, counts = np.unique(key, return_inverse=True, return_counts=True)
-    return e[counts[inverse] == 1]
+    order = np.argsort(key)
+    same = key[order][1:] == key[order][:-1]           # neighbours in sorted order: a shared edge
+    shared = np.zeros(len(key), dtype=bool)
+    shared[order[1:][same]] = True
+    shared[order[:-1][same]] = True
+    return e[~shared]
 
 
 def slab(vertices: np.ndarray, faces: np.ndarray, normals: np.ndarray, top: float, bottom: float) -> tuple[np.ndarray, np.ndarray]:
