@@ -218,7 +218,7 @@ def wall_gaps(layout: InlayLayout, skeleton_vertices: np.ndarray, skeleton_faces
 
 GAP_ROUNDS = 6  # rounds of measuring the gap under the shells and deepening the step below
 SLIVER_CANDIDATES = 16  # triangles measured per point between the sheets (the steps' cuts leave slivers)
-PROBE_CANDIDATES = 8  # nearest triangle centres measured per probe (the faces touching its face are measured too)
+PROBE_CANDIDATES = 8  # triangle centres nearest a probed face's centre measured for its probes (the faces touching it are measured too)
 MAX_GAP_MITER = 4.0  # the clearance under a shell is lengthened at most this many times
 
 
@@ -322,7 +322,7 @@ def gaps_below_shells(layout: InlayLayout, shell: float, clearance: float, keep:
             probes = np.concatenate([corners.mean(axis=1)[:, None], 0.5 * (corners + np.roll(corners, 1, axis=1))],
                                     axis=1).reshape(-1, 3)
             if candidates[side] is None:  # the sheets move little from round to round: keep the triangles
-                nearest = other.nearest_rows(probes, PROBE_CANDIDATES).reshape(len(faces), -1)      # the probes' nearest centres
+                nearest = other.nearest_rows(corners.mean(axis=1), PROBE_CANDIDATES)        # the face centre's nearest centres
                 candidates[side] = np.concatenate([nearest, touching[side]], axis=1)
             d = other.among(probes.reshape(len(faces), 4, 3)[redo].reshape(-1, 3), candidates[side],
                             rows=np.repeat(np.flatnonzero(redo), 4))

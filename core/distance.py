@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import contextlib
 import contextvars
+import functools
 import logging
 import os
 from importlib import resources
@@ -182,10 +183,18 @@ class TriangleDistance:
 
     def _place(self, triangles: np.ndarray) -> None:
         self.tri = np.asarray(triangles, dtype=np.float64)
-        self.centres = centres = self.tri.mean(axis=1)
-        self.radius = np.linalg.norm(self.tri - centres[:, None], axis=2).max(axis=1) if len(self.tri) else np.zeros(0)
+        self.centres = self.tri.mean(axis=1)
+
+    @functools.cached_property
+    def radius(self) -> np.ndarray:
+        """(m,) mm: each triangle's bounding sphere about its centre (numpy's pruning bound)."""
+        return np.linalg.norm(self.tri - self.centres[:, None], axis=2).max(axis=1) if len(self.tri) else np.zeros(0)
+
+    @functools.cached_property
+    def normals(self) -> np.ndarray:
+        """(m, 3) unit normals from the triangles' winding."""
         n = np.cross(self.tri[:, 1] - self.tri[:, 0], self.tri[:, 2] - self.tri[:, 0]) if len(self.tri) else np.zeros((0, 3))
-        self.normals = n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
+        return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
 
     def moved(self, triangles: np.ndarray) -> "TriangleDistance":
         """The same triangles (m, 3, 3) moved a little: measured where they are, candidates still
@@ -206,12 +215,21 @@ class TriangleDistance:
         points = np.asarray(points, dtype=np.float64)
         if self.tree is None or len(points) == 0:
             return np.full(len(points), np.inf)
-        centre, idx = self._query(points)
-        if facing is not None:
-            unit = directions / np.maximum(np.linalg.norm(directions, axis=1, keepdims=True), 1e-300)
-            centre = np.where(facing(np.einsum("pkj,pj->pk", self.normals[idx], unit)), centre, np.inf)
-        candidates = np.where(np.isfinite(centre), idx, -1)   # (``among`` skips what cannot be nearest)
+        candidates = self.candidates(points, directions, facing)
         return self.among(points, candidates if extra is None else np.concatenate([candidates, extra], axis=1))
+
+    def candidates(self, points: np.ndarray, directions: np.ndarray | None = None,
+                   facing: Callable[[np.ndarray], np.ndarray] | None = None) -> np.ndarray:
+        """(p, k) the triangles whose centres lie nearest each point (p, 3), -1 where ``facing``
+        (as in ``__call__``) refuses one: rows for ``among`` while the points move little."""
+        points = np.asarray(points, dtype=np.float64)
+        if self.tree is None or len(points) == 0:
+            return np.full((len(points), 0), -1, dtype=np.int64)
+        centre, idx = self._query(points)
+        if facing is None:
+            return idx
+        unit = directions / np.maximum(np.linalg.norm(directions, axis=1, keepdims=True), 1e-300)
+        return np.where(facing(np.einsum("pkj,pj->pk", self.normals[idx], unit)), idx, -1)
 
     def _query(self, points: np.ndarray, k: int | None = None) -> tuple[np.ndarray, np.ndarray]:
         centre, idx = self.tree.query(points, k=min(k or self.k, len(self.tri)), workers=-1)

@@ -253,11 +253,14 @@ def true_depth_scale(vertices: np.ndarray, faces: np.ndarray, directions: np.nda
     unit = directions / np.maximum(np.linalg.norm(directions, axis=1, keepdims=True), 1e-300)
     # where the direction is the normal (within 3 degrees) the offset is true already
     lean = np.flatnonzero(np.einsum("ij,ij->i", -unit, vertex_normals(vertices, faces)) < LEAN_COS)
+    rows = None  # each probe's candidate triangles, found once (the probes move along their direction only)
     for _ in range(DEPTH_ROUNDS):
         if len(lean) == 0:
             break
         probes = vertices[lean] + (scale[lean] * depth)[:, None] * directions[lean]
-        dist = surface(probes, directions[lean], facing=lambda cos: cos < 0.3)  # the same side only
+        if rows is None:
+            rows = surface.candidates(probes, directions[lean], facing=lambda cos: cos < 0.3)  # the same side only
+        dist = surface.among(probes, rows)
         ok = np.isfinite(dist) & (dist > 1e-9)
         scale[lean[ok]] = np.clip(scale[lean[ok]] * depth / dist[ok], 1.0, cap)
     return scale
