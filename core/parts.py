@@ -175,12 +175,13 @@ def shell_parts(layout: InlayLayout, params: DecomposeParams, n_cells: int) -> l
     if missing:
         raise TesseraError(f"cells {missing[:5]} have no shell left inside the border; use a narrower border")
     parts = []
+    top, bottom = layout.displacement(0.0), layout.displacement(params.shell)
     for cell in range(n_cells):
-        patch = faces[piece == owner[cell]]
+        mine = piece == owner[cell]
         keep = np.zeros(len(layout.faces), dtype=bool)
-        keep[rows[piece == owner[cell]]] = True
+        keep[rows[mine]] = True
         _too_curved(layout, keep, params.shell, f"shell of cell {cell}")
-        v, f = slab_between(layout.vertices, patch, layout.displacement(0.0), layout.displacement(params.shell))
+        v, f = slab_between(layout.vertices, faces[mine], top, bottom)
         parts.append(_solid_part(f"shell_{cell:03d}", v, f, cell, f"shell of cell {cell}"))
     return parts
 
