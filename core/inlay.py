@@ -18,7 +18,7 @@ from typing import Callable, Sequence
 import numpy as np
 
 from .errors import TesseraError
-from .isolines import SegmentDistance, level_segment_ends, split_by_level
+from .isolines import SegmentDistance, level_segment_ends, rows_of_edges, split_by_level
 from .reversal import Retraction
 from .solids import MAX_MITER, boundary_edges, depth_limit, fold_depth, offset_directions, true_depth_scale
 from .tessellation import Tessellation
@@ -44,6 +44,7 @@ class InlayLayout:
     to_border : the distance to the border (points (p, 3) mm, their cells (p,)) -> (p,) mm
     retreat : (m,) bool or None, faces under a shell that the steps leave out (no room below the
         shell there: ``parts.step_retreat``); None before the shells' edge is cut
+    open_edges : (h, 2) the surface's own open boundary (holes), as sorted vertex pairs
     last_cut : (edges (k, 2), t (k,)): where the last cut crossed its parent layout's edges (its
         last k vertices), for a later cut of the same parent (``cut(again=...)``)
     """
@@ -61,6 +62,7 @@ class InlayLayout:
     beyond: np.ndarray
     offsets: tuple[float, ...]
     to_border: SegmentDistance
+    open_edges: np.ndarray
     retreat: np.ndarray | None = None
     last_cut: tuple[np.ndarray, np.ndarray] | None = None
 
@@ -124,7 +126,7 @@ class InlayLayout:
                            np.concatenate([dist, new_dist]), self.fold[s.source], self.face_normal[s.source],
                            _edge_min(self.limit, s.parents),
                            np.concatenate([vcell, new_cell]), self.cell[s.source], beyond, offsets, self.to_border,
-                           last_cut=(s.parents, s.weights))
+                           _split_open(self.open_edges, s.parents, len(self.vertices)), last_cut=(s.parents, s.weights))
 
     def aligned_to_border(self, reach: float, blend: float) -> "InlayLayout":
         """This layout with the offset directions of every vertex within ``reach`` mm of the border
@@ -164,12 +166,9 @@ class InlayLayout:
 
     def _not_open(self, edges: np.ndarray) -> np.ndarray:
         """Drop the edges that lie on the surface's open boundary."""
-        open_edges = boundary_edges(self.faces)
-        if len(open_edges) == 0 or len(edges) == 0:
+        if len(self.open_edges) == 0 or len(edges) == 0:
             return edges
-        n = len(self.vertices)
-        key = lambda e: np.minimum(e[:, 0], e[:, 1]) * n + np.maximum(e[:, 0], e[:, 1])  # noqa: E731
-        return edges[~np.isin(key(edges), key(open_edges))]
+        return edges[rows_of_edges(np.sort(edges, axis=1), self.open_edges, len(self.vertices)) < 0]
 
 
 @dataclass(frozen=True)
@@ -225,10 +224,23 @@ def inlay_layout(tess: Tessellation, retraction: Retraction, offsets: Sequence[f
                          split.interpolate(surface.miter), dist, surface.fold[split.source],
                          surface.face_normal[split.source],
                          _edge_min(surface.limit, split.parents), vcell, fcell,
-                         np.zeros((len(split.faces), 0), dtype=bool), (), to_border)
+                         np.zeros((len(split.faces), 0), dtype=bool), (), to_border,
+                         np.sort(boundary_edges(split.faces), axis=1))
     for offset in offsets:
         layout = layout.cut(float(offset), scale=scale)
     return layout
+
+
+def _split_open(open_edges: np.ndarray, parents: np.ndarray, n: int) -> np.ndarray:
+    """The open boundary (h, 2) sorted pairs of a layout with n vertices after a cut that added a
+    vertex on each of ``parents`` (k, 2) (vertex n + i on edge i): a crossed open edge becomes its
+    two halves."""
+    if len(open_edges) == 0 or len(parents) == 0:
+        return open_edges
+    row = rows_of_edges(open_edges, parents, n)
+    crossed = row >= 0
+    a, b, mid = open_edges[crossed, 0], open_edges[crossed, 1], n + row[crossed]
+    return np.concatenate([open_edges[~crossed], np.column_stack([a, mid]), np.column_stack([b, mid])])
 
 
 def _edge_min(values: np.ndarray, parents: np.ndarray) -> np.ndarray:

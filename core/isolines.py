@@ -41,7 +41,7 @@ class LevelSplit:
         return np.concatenate([values, (1 - t) * values[a] + t * values[b]])
 
 
-def _rows_of(edges: np.ndarray, table: np.ndarray, n: int) -> np.ndarray:
+def rows_of_edges(edges: np.ndarray, table: np.ndarray, n: int) -> np.ndarray:
     """(k,) the row of each sorted vertex pair of ``edges`` (k, 2) in ``table`` (j, 2), -1 where
     absent; n: the vertex count."""
     key = edges[:, 0].astype(np.int64) * n + edges[:, 1]
@@ -84,7 +84,7 @@ def split_by_level(vertices: np.ndarray, faces: np.ndarray, f: np.ndarray, level
     if exact is not None and len(edges):
         search = np.ones(len(edges), dtype=bool)
         if known is not None and len(known[0]):
-            at = _rows_of(edges, known[0], n)
+            at = rows_of_edges(edges, known[0], n)
             search = at < 0
             t[~search] = known[1][at[~search]]
         e = edges[search]
