@@ -109,16 +109,22 @@ class InlayLayout:
             return self.to_border(points, cells) / per_cell[cells] - more(points)
 
         values = np.where(dist < 0, -1.0, dist / per_cell[vcell] - more(self.vertices))
-        known = None
+        n = len(self.vertices)
+        known, known_dist = None, np.zeros(0)
         if again is not None and again[0].last_cut is not None:
             (edges, t), settled = again[0].last_cut, again[1]
             keep = settled[edges[:, 0]] & settled[edges[:, 1]]
-            known = (edges[keep], t[keep])
+            known, known_dist = (edges[keep], t[keep]), again[0].distance[n:][keep]
         s = split_by_level(self.vertices, self.faces, values, offset, exact=exact, known=known)
         a, b = s.parents[:, 0], s.parents[:, 1]
         new_cell = vcell[np.where(dist[a] >= dist[b], a, b)]
-        new_pts = s.vertices[len(self.vertices):]
-        new_dist = self.to_border(new_pts, new_cell) if len(new_pts) else np.zeros(0)
+        new_pts = s.vertices[n:]
+        new_dist = np.zeros(len(new_pts))
+        row = rows_of_edges(s.parents, known[0], n) if known is not None and len(known[0]) else np.full(len(new_pts), -1)
+        new_dist[row >= 0] = known_dist[row[row >= 0]]     # the same crossing: the same point
+        fresh = row < 0
+        if fresh.any():
+            new_dist[fresh] = self.to_border(new_pts[fresh], new_cell[fresh])
         column = s.above[:, None]
         beyond = np.column_stack([column, self.beyond[s.source]] if first else [self.beyond[s.source], column])
         offsets = (float(offset),) + self.offsets if first else self.offsets + (float(offset),)
@@ -126,7 +132,7 @@ class InlayLayout:
                            np.concatenate([dist, new_dist]), self.fold[s.source], self.face_normal[s.source],
                            _edge_min(self.limit, s.parents),
                            np.concatenate([vcell, new_cell]), self.cell[s.source], beyond, offsets, self.to_border,
-                           _split_open(self.open_edges, s.parents, len(self.vertices)), last_cut=(s.parents, s.weights))
+                           _split_open(self.open_edges, s.parents, n), last_cut=(s.parents, s.weights))
 
     def aligned_to_border(self, reach: float, blend: float) -> "InlayLayout":
         """This layout with the offset directions of every vertex within ``reach`` mm of the border

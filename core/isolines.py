@@ -77,9 +77,10 @@ def split_by_level(vertices: np.ndarray, faces: np.ndarray, f: np.ndarray, level
     pos = s > 0
     n = len(vertices)
     fe = np.stack([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]], axis=1).reshape(-1, 2)
-    key = np.sort(fe, axis=1)
-    crossing = pos[key[:, 0]] != pos[key[:, 1]]
-    edges, inverse = np.unique(key[crossing], axis=0, return_inverse=True)
+    crossing = pos[fe[:, 0]] != pos[fe[:, 1]]
+    lo, hi = np.minimum(fe[crossing, 0], fe[crossing, 1]), np.maximum(fe[crossing, 0], fe[crossing, 1])
+    code, inverse = np.unique(lo.astype(np.int64) * n + hi, return_inverse=True)
+    edges = np.column_stack([code // n, code % n])                  # sorted pairs, in sorted order
     t = s[edges[:, 0]] / (s[edges[:, 0]] - s[edges[:, 1]])
     if exact is not None and len(edges):
         search = np.ones(len(edges), dtype=bool)
