@@ -217,7 +217,7 @@ def wall_gaps(layout: InlayLayout, skeleton_vertices: np.ndarray, skeleton_faces
 # --------------------------------------------------------------------------- below the shells
 
 GAP_ROUNDS = 6  # rounds of measuring the gap under the shells and deepening the step below
-SLIVER_CANDIDATES = 16  # triangles measured per point between the sheets (the steps' cuts leave slivers)
+SLIVER_CANDIDATES = 8  # nearest triangle centres measured per vertex between the sheets (its two rings' faces are measured too)
 PROBE_CANDIDATES = 8  # triangle centres nearest a probed face's centre measured for its probes (the faces touching it are measured too)
 MAX_GAP_MITER = 4.0  # the clearance under a shell is lengthened at most this many times
 
