@@ -44,6 +44,8 @@ class LevelSplit:
 def rows_of_edges(edges: np.ndarray, table: np.ndarray, n: int) -> np.ndarray:
     """(k,) the row of each sorted vertex pair of ``edges`` (k, 2) in ``table`` (j, 2), -1 where
     absent; n: the vertex count."""
+    if len(table) == 0:
+        return np.full(len(edges), -1, dtype=np.int64)
     key = edges[:, 0].astype(np.int64) * n + edges[:, 1]
     table_key = table[:, 0].astype(np.int64) * n + table[:, 1]
     order = np.argsort(table_key)
