@@ -359,27 +359,11 @@ def apply_cuts_file(tess: Tessellation, arms: list[Arm], planes: list[CutPlane],
     return out
 
 
-ARM_REACH = 1.5  # mm: the piece of a slab that cuts an arm comes this near the cut's origin
-
-
-def _arm_kerf(man, box, origin: np.ndarray):
-    """The piece of ``man`` (a Manifold) inside ``box`` that comes within ARM_REACH of
-    ``origin`` (3,) mm; None if none does."""
-    import manifold3d as m3d
-
-    ball = m3d.Manifold.sphere(ARM_REACH, 24).translate(origin.tolist())
-    pieces = [k for k in (man ^ box).decompose() if (k ^ ball).volume() > 0]
-    return m3d.Manifold.batch_boolean(pieces, m3d.OpType.Add) if pieces else None
-
-
 def split_skeleton(skeleton: list[Part], planes: list[CutPlane], half_width: float, depth: float,
-                   gap: float = CUT_GAP, arm_only: bool = False) -> list[Part]:
+                   gap: float = CUT_GAP) -> list[Part]:
     """Cut the skeleton at the enabled planes: each removes a slab ``gap`` mm thick, ``half_width``
     mm to each side of the arm and from above the surface to below ``depth`` mm, and the pieces
-    become parts (largest first). ``arm_only``: each slab removes only the arm's own cross-section
-    (the piece of part and slab that comes within ARM_REACH of the cut's origin), not whatever
-    else of the part it crosses (another arm, the far side of a thin wall): for slabs made large
-    to cut an arm that bends or widens."""
+    become parts (largest first)."""
     import manifold3d as m3d
 
     tools = []
@@ -389,15 +373,12 @@ def split_skeleton(skeleton: list[Part], planes: list[CutPlane], half_width: flo
         box = m3d.Manifold.cube([2 * half_width, depth + 4.0, gap], center=True)
         box = box.translate([0.0, -depth / 2, 0.0])  # from 2 mm above the surface to 2 mm below the depth
         frame = p.frame()
-        tools.append((box.transform(frame[:3, :4]), np.asarray(p.origin, dtype=np.float64)))
+        tools.append(box.transform(frame[:3, :4]))
     out = []
     for part in skeleton:
         man = part.manifold()
-        if tools and arm_only:
-            kerfs = [k for box, origin in tools if (k := _arm_kerf(man, box, origin)) is not None]
-            man = man - m3d.Manifold.batch_boolean(kerfs, m3d.OpType.Add) if kerfs else man
-        elif tools:
-            man = man - m3d.Manifold.batch_boolean([box for box, _ in tools], m3d.OpType.Add)
+        if tools:
+            man = man - m3d.Manifold.batch_boolean(tools, m3d.OpType.Add)
         for piece in sorted(man.decompose(), key=lambda m: -m.volume()):
             if piece.volume() < 1e-3:
                 continue

@@ -157,9 +157,6 @@ class _Clock:
 WIDEN = 1.5  # a cut's slab that leaves its arm joined (it crosses the arm obliquely, or the steps under
 # the shells widen the arm near a junction) is tried again this much wider, and WIDEN_GAP mm thicker
 WIDEN_GAP = 0.04  # (the first slab's faces are then not coplanar with the second's: no slivers)
-ARM_WIDEN, ARM_DEEPEN = 3.0, 4.0  # one left joined still (the arm bends away below the slab, or widens into a
-# junction) is cut a third time, only across the arm itself (``cuts.split_skeleton(arm_only=True)``), with a
-# slab this much wider and deeper than the first and WIDEN_GAP thicker again
 
 
 def _joined_across(planes: list[CutPlane], sides: list) -> np.ndarray:
@@ -168,14 +165,14 @@ def _joined_across(planes: list[CutPlane], sides: list) -> np.ndarray:
 
 
 def _widen_cuts(pieces: list[Part], mans: list, joined: list[int], planes: list[CutPlane], half_width: float,
-                depth: float, gap: float = CUT_GAP + WIDEN_GAP, arm_only: bool = False) -> tuple[list[Part], list]:
+                depth: float) -> tuple[list[Part], list]:
     """The pieces with those numbered ``joined`` cut again at ``planes`` (the cuts that left them
-    joined) with slabs ``half_width`` mm to each side, ``depth`` deep and ``gap`` thick (only
-    those pieces: a wider slab must not notch a neighbour it does not split; ``arm_only`` as in
-    ``split_skeleton``); pieces renumbered, largest first, with their manifolds."""
+    joined) with slabs ``half_width`` mm to each side (only those pieces: a wider slab must not
+    notch a neighbour it does not split), each slab WIDEN_GAP thicker than the first; pieces
+    renumbered, largest first, with their manifolds."""
     again = sorted(set(joined))
     kept = [(p, m) for j, (p, m) in enumerate(zip(pieces, mans)) if j not in again]
-    recut = split_skeleton([pieces[j] for j in again], planes, half_width, depth, gap, arm_only=arm_only)
+    recut = split_skeleton([pieces[j] for j in again], planes, half_width, depth, CUT_GAP + WIDEN_GAP)
     both = sorted(kept + [(p, p.manifold()) for p in recut], key=lambda pm: -pm[0].volume)
     return [replace(p, name=f"junction_{k:03d}") for k, (p, _) in enumerate(both)], [m for _, m in both]
 
@@ -207,24 +204,20 @@ def cut_skeleton(dec: Decomposition, params: FabricateParams) -> CutSkeleton:
         mans = [q.manifold() for q in pieces]
         sides = [_sides(mans, p, dp) if p.enabled else None for p in enabled]
         newly = _joined_across(enabled, sides)
-        slabs = [(half_width, CUT_GAP)] * len(enabled)
-        # once more, WIDEN times wider, on the pieces those cuts left joined; then across the arm only
-        for width, deep, gap, arm_only in ((WIDEN, 1.0, CUT_GAP + WIDEN_GAP, False),
-                                           (ARM_WIDEN, ARM_DEEPEN, CUT_GAP + 2 * WIDEN_GAP, True)):
-            if not newly.any():
-                break
+        widened = newly.copy()
+        if newly.any():  # once more, WIDEN times wider, on the pieces those cuts left joined
             pieces, mans = _widen_cuts(pieces, mans, [s[0] for s, bad in zip(sides, newly) if bad and s[0] >= 0],
                                        [replace(p, enabled=bool(bad)) for p, bad in zip(enabled, newly)],
-                                       width * half_width, deep * dp.depth, gap, arm_only)
-            slabs = [(width * half_width, gap) if bad else slab for slab, bad in zip(slabs, newly)]
+                                       WIDEN * half_width, dp.depth)
             sides = [_sides(mans, p, dp) if p.enabled else None for p in enabled]
             newly = _joined_across(enabled, sides)
         if params.cuts != "fit" or not (newly & ~failed).any():
             break
         failed |= newly
     records = []
-    for p, arm, ok, side, slab in zip(enabled, arms, cuttable, sides, slabs):
-        rec = CutRecord(p, slab=slab if p.enabled else None)
+    for p, arm, ok, side, wide in zip(enabled, arms, cuttable, sides, widened):
+        rec = CutRecord(p, slab=((WIDEN * half_width, CUT_GAP + WIDEN_GAP) if wide else (half_width, CUT_GAP))
+                        if p.enabled else None)
         if not ok:
             rec.connector = (f"not cut: the arm is {arm.length:.1f} mm long, shorter than the {2 * half_width:.1f} mm "
                              "a cut and its connectors need")

@@ -18,7 +18,7 @@ pytest.importorskip("cadquery", reason="connectors are built with cadquery (pip 
 from core.cuts import CUT_GAP, read_cuts  # noqa: E402
 from core.decompose import decompose  # noqa: E402
 from core.errors import ParameterError  # noqa: E402
-from core.fabricate import ARM_WIDEN, WIDEN, WIDEN_GAP, FabricateParams, fabricate, label_numbers  # noqa: E402
+from core.fabricate import WIDEN, WIDEN_GAP, FabricateParams, fabricate, label_numbers  # noqa: E402
 from core.models import default_model  # noqa: E402
 from core.packing import check_packing  # noqa: E402
 from core.solids import check_solid  # noqa: E402
@@ -52,9 +52,8 @@ def test_every_cut_has_its_connector_or_a_reason(fab):
     assert joined, [c.connector for c in enabled][:5]
     for c in joined:
         assert c.parts and c.parts[0] != c.parts[1]
-    first = fab.cut_half_width   # every enabled cut says which slab it took: the first, a wider one, or the arm's own
-    tries = ((first, CUT_GAP), (WIDEN * first, CUT_GAP + WIDEN_GAP), (ARM_WIDEN * first, CUT_GAP + 2 * WIDEN_GAP))
-    assert all(c.slab in tries for c in enabled)
+    first = fab.cut_half_width   # every enabled cut says which slab it took: the first or a wider one
+    assert all(c.slab in ((first, CUT_GAP), (WIDEN * first, CUT_GAP + WIDEN_GAP)) for c in enabled)
 
 
 def test_labels_are_unique_and_neighbours_match(fab):
@@ -168,34 +167,6 @@ def test_cli_refuses_bad_input_before_work(tmp_path):
                        (["--cuts", str(tmp_path / "missing.json")], "cuts"), (["--label-height", "2"], "label height")):
         code, _, stderr = run_cli(["-q", "fabricate", "default", "--cells", "8", "-o", str(tmp_path / "x"), *argv])
         assert code == 2 and word in stderr, stderr
-
-
-def test_an_arm_only_cut_parts_its_arm_and_nothing_else_the_slab_crosses():
-    """Two parallel bars joined at one end (a U) and a slab wide and deep enough to cross both:
-    a plain cut severs both bars (three pieces), the arm-only cut only the bar whose top holds
-    the cut's origin (two pieces: that bar's end, and the rest whole); every piece a closed
-    solid as an STL reader sees it."""
-    import trimesh as tm
-
-    from core.cuts import CUT_GAP, CutPlane, split_skeleton
-    from core.parts import Part
-
-    boxes = [tm.creation.box(extents=e) for e in ([4.0, 3.0, 60.0], [4.0, 3.0, 60.0], [14.0, 3.0, 4.0])]
-    for box, at in zip(boxes, ([0.0, -1.5, 30.0], [10.0, -1.5, 30.0], [5.0, -1.5, 2.0])):
-        box.apply_translation(at)
-    u = tm.boolean.union(boxes, engine="manifold")
-    part = Part("skeleton", np.asarray(u.vertices, float), np.asarray(u.faces), -1, float(u.volume))
-    plane = CutPlane(arm=0, cells=(0, 1), origin=(0.0, 0.0, 40.0), normal=(0.0, 0.0, 1.0), up=(0.0, 1.0, 0.0))
-    plain = split_skeleton([part], [plane], half_width=20.0, depth=8.0)
-    arm = split_skeleton([part], [plane], half_width=20.0, depth=8.0, arm_only=True)
-    assert len(plain) == 3 and len(arm) == 2
-    assert np.isclose(sum(p.volume for p in arm), part.volume - 4.0 * 3.0 * CUT_GAP, rtol=1e-6)   # one kerf only
-    end = min(arm, key=lambda p: p.volume)
-    assert np.allclose(end.vertices.min(axis=0), [-2.0, -3.0, 40.0 + CUT_GAP / 2], atol=1e-4)   # bar 0's end, above the kerf
-    for p in arm:
-        assert check_solid(p.vertices, p.faces).ok, p.name
-        mesh = tm.Trimesh(p.vertices.astype(np.float32), p.faces)
-        assert mesh.is_watertight and mesh.is_winding_consistent, p.name
 
 
 def test_a_cut_too_narrow_for_its_arm_is_widened_on_that_piece_only():
