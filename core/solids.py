@@ -49,6 +49,42 @@ def boundary_edges(faces: np.ndarray) -> np.ndarray:
     return e[~shared]
 
 
+SEPARATE = 1e-3  # mm a vertex moves off another at the same float32 point (far above float32's 3e-5 at 300 mm)
+
+
+def float32_coincident(vertices: np.ndarray) -> np.ndarray:
+    """(k,) bool: the vertices (k, 3) mm that share their float32 point with another one (an STL
+    keeps float32: a reader merges them)."""
+    rows = np.ascontiguousarray(vertices, dtype=np.float32).view(np.dtype((np.void, 12))).ravel()
+    _, inverse, counts = np.unique(rows, return_inverse=True, return_counts=True)
+    return counts[inverse.ravel()] > 1
+
+
+def separate_coincident(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """The vertices (k, 3) mm of a closed mesh (faces (f, 3)) with every vertex that shares its
+    float32 point with another moved SEPARATE mm (at most a quarter of its shortest edge) towards
+    the centre of its own faces: where a boolean left two sheets touching at a point or along an
+    edge (distinct vertices, one position), the sheets part by a micrometre instead of fusing into
+    a non-manifold vertex or edge when the STL is read. Returns the input where none coincide."""
+    shared = np.flatnonzero(float32_coincident(vertices))
+    if len(shared) == 0:
+        return vertices
+    v = np.asarray(vertices, dtype=np.float64)
+    corners = v[faces]
+    centre, count = np.zeros_like(v), np.zeros(len(v))
+    shortest = np.full(len(v), np.inf)
+    lengths = np.linalg.norm(corners - np.roll(corners, 1, axis=1), axis=2)       # (f, 3): edge k ends at corner k
+    for k in range(3):
+        np.add.at(centre, faces[:, k], corners.mean(axis=1))
+        np.add.at(count, faces[:, k], 1.0)
+        np.minimum.at(shortest, faces[:, k], np.minimum(lengths[:, k], lengths[:, (k + 1) % 3]))
+    towards = centre[shared] / np.maximum(count[shared], 1.0)[:, None] - v[shared]
+    step = np.minimum(SEPARATE, 0.25 * shortest[shared])
+    out = v.copy()
+    out[shared] += towards / np.maximum(np.linalg.norm(towards, axis=1, keepdims=True), 1e-300) * step[:, None]
+    return out
+
+
 def slab(vertices: np.ndarray, faces: np.ndarray, normals: np.ndarray, top: float, bottom: float) -> tuple[np.ndarray, np.ndarray]:
     """The solid between the patch ``faces`` offset inward by ``top`` and by ``bottom`` (mm, top < bottom).
 
