@@ -18,7 +18,7 @@ from .distance import measuring_on
 from .clearance import (TARGET_SLACK, BelowGaps, LocalMargin, cut_shells_with_clearance, gaps_below_shells,
                         starting_miter, wall_gaps)
 from .inlay import InlayLayout, SurfaceOffsets, inlay_layout
-from .parts import DecomposeParams, Part, shell_parts, skeleton_part, step_retreat, steps_misfit
+from .parts import DecomposeParams, Part, shell_parts, skeleton_part, step_retreat, steps_misfit, stl_safe
 from .reversal import Retraction, border_distance, cell_depth, retract
 from .solids import check_solid, slab_between
 from .tessellation import Tessellation
@@ -374,6 +374,6 @@ def _split_components(skeleton: Part, man) -> list[Part]:
     out = []
     for k, piece in enumerate(pieces):
         mesh = piece.to_mesh()
-        out.append(Part(f"skeleton_{k:02d}", np.asarray(mesh.vert_properties[:, :3], dtype=np.float64),
-                        np.asarray(mesh.tri_verts, dtype=np.int64), -1, float(piece.volume())))
+        out.append(stl_safe(Part(f"skeleton_{k:02d}", np.asarray(mesh.vert_properties[:, :3], dtype=np.float64),
+                                 np.asarray(mesh.tri_verts, dtype=np.int64), -1, float(piece.volume()))))
     return out

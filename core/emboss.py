@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .errors import ParameterError, TesseraError
+from .solids import WELD
 
 MIN_LINE_WIDTH = 0.5   # mm, narrowest printable embossed line (MJF PA12)
 MIN_HEIGHT = 3.0       # mm, smallest text height
@@ -32,7 +33,6 @@ DEFAULT_LINE_WIDTH = 0.6  # mm
 DEFAULT_DEPTH = 0.4    # mm
 _GRID_W, _GRID_H = 3.0, 6.0  # stroke font grid: glyph centre lines span [0, 3] x [0, 6]
 _CIRCLE_SEGMENTS = 16
-WELD = 1e-4            # mm: shorter edges are collapsed after a boolean (an STL would merge their ends)
 FOLLOW_MARGIN = 0.2    # mm beyond the strokes' edge that a relief following the surface measures
 MAX_TILT = 30.0        # degrees: steepest surface under a relief that follows the surface
 

@@ -19,7 +19,7 @@ from .cuts import (CUT_GAP, CutPlane, apply_cuts_file, choose_cuts, cut_planes, 
                    split_skeleton)
 from .decompose import Decomposition
 from .errors import ParameterError, TesseraError
-from .parts import Part
+from .parts import Part, stl_safe
 
 Progress = Callable[[float, str], None]
 HP5200 = (380.0, 284.0, 380.0)
@@ -243,32 +243,10 @@ def join_connectors(cut: CutSkeleton, params: FabricateParams) -> CutSkeleton:
     records = [replace(rec) for rec in cut.cuts]
     dec = cut.decomposition
     pieces = _join_connectors(list(cut.pieces), records, params, dec.params, dec.tessellation.context)
-    pieces = [_stl_safe(p) for p in pieces]
+    pieces = [stl_safe(p) for p in pieces]
     clock.lap("connectors")
     return CutSkeleton(dec, pieces, records, cut.cut_half_width, timings)
 
-
-def _stl_safe(part: Part) -> Part:
-    """The part with no two vertices at one float32 point (its STL would fuse them into a
-    non-manifold vertex or edge): edges shorter than ``emboss.WELD`` collapsed, then vertices
-    still at one point (sheets a boolean left touching) parted by ``solids.separate_coincident``;
-    TesseraError, naming it, if they cannot be."""
-    import manifold3d as m3d
-
-    from .emboss import WELD
-    from .solids import float32_coincident, separate_coincident
-
-    if not float32_coincident(part.vertices).any():
-        return part
-    man = m3d.Manifold(m3d.Mesh64(vert_properties=np.array(part.vertices, dtype=np.float64, order="C"),
-                                  tri_verts=np.array(part.faces, dtype=np.uint64, order="C"))).simplify(WELD)
-    mesh = man.to_mesh64()
-    faces = np.array(mesh.tri_verts, dtype=np.int64)
-    vertices = separate_coincident(np.array(mesh.vert_properties[:, :3], dtype=np.float64), faces)
-    if man.status() != m3d.Error.NoError or float32_coincident(vertices).any():
-        raise TesseraError(f"{part.name} has vertices at one float32 point that could not be parted; its STL would "
-                           "not be a closed solid; move the cuts near it (a cuts file's offset)")
-    return replace(part, vertices=vertices, faces=faces, volume=float(man.volume()))
 
 
 def label_parts(connected: CutSkeleton, params: FabricateParams,

@@ -14,7 +14,7 @@ sides (not built yet: ``fabfiles.fabrication_warnings``).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import scipy.sparse as sp
@@ -22,7 +22,7 @@ from scipy.sparse.csgraph import connected_components
 
 from .errors import ParameterError, TesseraError
 from .inlay import InlayLayout
-from .solids import boundary_edges, slab_between
+from .solids import WELD, boundary_edges, float32_coincident, reads_closed_as_stl, separate_coincident, slab_between
 
 
 @dataclass(frozen=True)
@@ -55,6 +55,28 @@ def _stl_manifold(vertices: np.ndarray, faces: np.ndarray):
 
     return m3d.Manifold(m3d.Mesh(vert_properties=np.asarray(vertices, dtype=np.float32),
                                  tri_verts=np.asarray(faces, dtype=np.uint32)))
+
+
+def stl_safe(part: Part) -> Part:
+    """The part, mended where its STL would not read back as a closed solid: where vertices at
+    one float32 point (which a reader merges) break it (sheets a boolean left touching fuse into
+    a non-manifold edge), edges shorter than ``solids.WELD`` are collapsed and vertices still at
+    one point parted by ``solids.separate_coincident``; TesseraError, naming it, if that fails.
+    Coincident ends of a tiny edge that merge cleanly are left as they are."""
+    import manifold3d as m3d
+
+    if not float32_coincident(part.vertices).any() or reads_closed_as_stl(part.vertices, part.faces):
+        return part
+    man = m3d.Manifold(m3d.Mesh64(vert_properties=np.array(part.vertices, dtype=np.float64, order="C"),
+                                  tri_verts=np.array(part.faces, dtype=np.uint64, order="C"))).simplify(WELD)
+    mesh = man.to_mesh64()
+    faces = np.array(mesh.tri_verts, dtype=np.int64)
+    vertices = separate_coincident(np.array(mesh.vert_properties[:, :3], dtype=np.float64), faces)
+    if man.status() != m3d.Error.NoError or not reads_closed_as_stl(vertices, faces):
+        raise TesseraError(f"{part.name} has vertices at one float32 point that could not be parted, so its STL "
+                           "would not be a closed solid; change what shapes it there (for a fabricated part: move "
+                           "the cut next to it with a cuts file's offset)")
+    return replace(part, vertices=vertices, faces=faces, volume=float(man.volume()))
 
 
 @dataclass(frozen=True)
@@ -135,7 +157,8 @@ SHELL_MARGIN = 0.04  # mm added to the clearance at the shell's edge, for the ch
 
 
 def _solid_part(name: str, vertices: np.ndarray, faces: np.ndarray, cell: int, what: str) -> Part:
-    """A Part of a mesh that must be a closed solid (checked with its Manifold, which it keeps)."""
+    """A Part of a mesh that must be a closed solid (checked with its Manifold, which it keeps),
+    also as its STL reads back (``stl_safe``)."""
     import manifold3d as m3d
 
     man = _stl_manifold(vertices, faces)
@@ -144,7 +167,7 @@ def _solid_part(name: str, vertices: np.ndarray, faces: np.ndarray, cell: int, w
                            "radius of curvature there: use a thinner shell or fewer steps")
     part = Part(name, vertices, faces, cell, float(man.volume()))
     object.__setattr__(part, "_manifold", man)
-    return part
+    return stl_safe(part)
 
 
 def _too_curved(layout: InlayLayout, keep: np.ndarray, depth: float, what: str) -> None:

@@ -49,6 +49,7 @@ def boundary_edges(faces: np.ndarray) -> np.ndarray:
     return e[~shared]
 
 
+WELD = 1e-4  # mm: shorter edges are collapsed after a boolean (an STL would merge their ends)
 SEPARATE = 1e-3  # mm a vertex moves off another at the same float32 point (far above float32's 3e-5 at 300 mm)
 
 
@@ -58,6 +59,20 @@ def float32_coincident(vertices: np.ndarray) -> np.ndarray:
     rows = np.ascontiguousarray(vertices, dtype=np.float32).view(np.dtype((np.void, 12))).ravel()
     _, inverse, counts = np.unique(rows, return_inverse=True, return_counts=True)
     return counts[inverse.ravel()] > 1
+
+
+def reads_closed_as_stl(vertices: np.ndarray, faces: np.ndarray) -> bool:
+    """Whether the mesh (k, 3) mm, (f, 3) stays closed and consistently oriented once its vertices
+    are merged by float32 position, as an STL reader merges them (faces left with a repeated
+    vertex dropped): every directed edge once, and its reverse once."""
+    rows = np.ascontiguousarray(vertices, dtype=np.float32).view(np.dtype((np.void, 12))).ravel()
+    _, inverse = np.unique(rows, return_inverse=True)
+    f = inverse.ravel()[faces]
+    f = f[(f[:, 0] != f[:, 1]) & (f[:, 1] != f[:, 2]) & (f[:, 2] != f[:, 0])]
+    e = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]).astype(np.int64)
+    n = int(e.max(initial=0)) + 1
+    key, back = np.sort(e[:, 0] * n + e[:, 1]), np.sort(e[:, 1] * n + e[:, 0])
+    return bool(len(f)) and bool(np.all(key[1:] != key[:-1])) and np.array_equal(key, back)
 
 
 def separate_coincident(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:

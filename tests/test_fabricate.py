@@ -40,14 +40,15 @@ def fab(dec):
 def test_every_part_is_a_closed_solid(fab):
     import trimesh as tm
 
-    from core.solids import float32_coincident
+    from core.solids import reads_closed_as_stl
 
     assert len(fab.parts) > len(fab.decomposition.shells)
     for p in fab.parts:
         check = check_solid(p.vertices, p.faces)
         assert check.ok and check.volume > 0, p.name
-        assert not float32_coincident(p.vertices).any(), p.name       # as its STL keeps it
-        assert tm.Trimesh(p.vertices.astype(np.float32), p.faces).is_watertight, p.name
+        assert reads_closed_as_stl(p.vertices, p.faces), p.name       # as its STL reads back
+        read = tm.Trimesh(p.vertices.astype(np.float32), p.faces)
+        assert read.is_watertight and read.is_winding_consistent, p.name
 
 
 def test_every_cut_has_its_connector_or_a_reason(fab):
@@ -227,9 +228,8 @@ def test_parts_touching_themselves_are_parted_for_their_stl():
     import manifold3d as m3d
     import trimesh as tm
 
-    from core.fabricate import _stl_safe
-    from core.parts import Part
-    from core.solids import float32_coincident
+    from core.parts import Part, stl_safe
+    from core.solids import float32_coincident, reads_closed_as_stl
 
     man = m3d.Manifold.cube([10.0, 10.0, 10.0]) + m3d.Manifold.cube([10.0, 10.0, 10.0]).translate([10.0, 10.0, 0.0])
     mesh = man.to_mesh64()
@@ -237,10 +237,11 @@ def test_parts_touching_themselves_are_parted_for_their_stl():
                 np.array(mesh.tri_verts, dtype=np.int64), -1, float(man.volume()))
     assert float32_coincident(part.vertices).sum() == 4                                   # the edge's two ends, twice
     assert not tm.Trimesh(part.vertices.astype(np.float32), part.faces).is_watertight    # as an STL reader sees it
-    safe = _stl_safe(part)
-    assert not float32_coincident(safe.vertices).any()
+    assert not reads_closed_as_stl(part.vertices, part.faces)
+    safe = stl_safe(part)
+    assert not float32_coincident(safe.vertices).any() and reads_closed_as_stl(safe.vertices, safe.faces)
     read = tm.Trimesh(safe.vertices.astype(np.float32), safe.faces)
     assert read.is_watertight and read.is_winding_consistent
     assert check_solid(safe.vertices, safe.faces).ok and abs(read.volume - 2000.0) < 1e-4 * 2000.0
     assert np.abs(safe.vertices - part.vertices).max() <= 1e-3 + 1e-12
-    assert _stl_safe(safe) is safe                                                        # nothing left to part
+    assert stl_safe(safe) is safe                                                        # nothing left to part
