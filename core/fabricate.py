@@ -227,7 +227,10 @@ def cut_skeleton(dec: Decomposition, params: FabricateParams) -> CutSkeleton:
             rec.connector = "not cut: " + ("switched off by hand (cuts file or adjustment)" if by_hand
                                            else "not needed to fit the build volume")
         elif side is None or side[0] < 0 or side[1] < 0 or side[0] == side[1]:
-            rec.connector = "the cut did not separate two parts here (the arm is too wide or too curved)"
+            rec.connector = ("the cut did not separate two parts here: the arm loops back to its own junction, "
+                             "and one cut cannot part a loop" if arm.ends[0] == arm.ends[1] >= 0 else
+                             "the cut did not separate two parts here: its two sides stay joined (through other "
+                             "arms, or the arm is too wide or too curved for the slab)")
         else:
             rec.parts = side
         records.append(rec)
