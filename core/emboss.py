@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .errors import ParameterError, TesseraError
-from .solids import WELD
+from .solids import WELD, float32_coincident
 
 MIN_LINE_WIDTH = 0.5   # mm, narrowest printable embossed line (MJF PA12)
 MIN_HEIGHT = 3.0       # mm, smallest text height
@@ -466,8 +466,7 @@ def _from_manifold(man) -> tuple[np.ndarray, np.ndarray]:
     for welded in (False, True):
         mesh = (man.simplify(WELD) if welded else man).to_mesh64()
         v = np.array(mesh.vert_properties[:, :3], dtype=np.float64, order="C")
-        rows = np.ascontiguousarray(v, dtype=np.float32).view(np.dtype((np.void, 12))).ravel()
-        if len(np.unique(rows)) == len(v):
+        if not float32_coincident(v).any():
             return v, np.array(mesh.tri_verts, dtype=np.int64, order="C")
     raise TesseraError("the relief left distinct vertices at one float32 point (an STL would merge them); "
                        "choose another spot")

@@ -251,7 +251,6 @@ def join_connectors(cut: CutSkeleton, params: FabricateParams) -> CutSkeleton:
     return CutSkeleton(dec, pieces, records, cut.cut_half_width, timings)
 
 
-
 def label_parts(connected: CutSkeleton, params: FabricateParams,
                 progress: Progress | None = None) -> LabelledParts:
     """Stage 3: shells numbered in the Fiedler order, skeleton pieces by the shells they border,

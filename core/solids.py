@@ -53,21 +53,25 @@ WELD = 1e-4  # mm: shorter edges are collapsed after a boolean (an STL would mer
 SEPARATE = 1e-3  # mm a vertex moves off another at the same float32 point (far above float32's 3e-5 at 300 mm)
 
 
-def float32_coincident(vertices: np.ndarray) -> np.ndarray:
-    """(k,) bool: the vertices (k, 3) mm that share their float32 point with another one (an STL
-    keeps float32: a reader merges them)."""
+def _float32_points(vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Each vertex's (k, 3) float32 point, numbered: (k,) its point's number, (points,) how many
+    vertices share each point (an STL keeps float32: a reader merges them)."""
     rows = np.ascontiguousarray(vertices, dtype=np.float32).view(np.dtype((np.void, 12))).ravel()
     _, inverse, counts = np.unique(rows, return_inverse=True, return_counts=True)
-    return counts[inverse.ravel()] > 1
+    return inverse.ravel(), counts
+
+
+def float32_coincident(vertices: np.ndarray) -> np.ndarray:
+    """(k,) bool: the vertices (k, 3) mm that share their float32 point with another one."""
+    inverse, counts = _float32_points(vertices)
+    return counts[inverse] > 1
 
 
 def reads_closed_as_stl(vertices: np.ndarray, faces: np.ndarray) -> bool:
     """Whether the mesh (k, 3) mm, (f, 3) stays closed and consistently oriented once its vertices
     are merged by float32 position, as an STL reader merges them (faces left with a repeated
     vertex dropped): every directed edge once, and its reverse once."""
-    rows = np.ascontiguousarray(vertices, dtype=np.float32).view(np.dtype((np.void, 12))).ravel()
-    _, inverse = np.unique(rows, return_inverse=True)
-    f = inverse.ravel()[faces]
+    f = _float32_points(vertices)[0][faces]
     f = f[(f[:, 0] != f[:, 1]) & (f[:, 1] != f[:, 2]) & (f[:, 2] != f[:, 0])]
     e = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]).astype(np.int64)
     n = int(e.max(initial=0)) + 1
@@ -89,8 +93,9 @@ def separate_coincident(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     centre, count = np.zeros_like(v), np.zeros(len(v))
     shortest = np.full(len(v), np.inf)
     lengths = np.linalg.norm(corners - np.roll(corners, 1, axis=1), axis=2)       # (f, 3): edge k ends at corner k
+    face_centre = corners.mean(axis=1)
     for k in range(3):
-        np.add.at(centre, faces[:, k], corners.mean(axis=1))
+        np.add.at(centre, faces[:, k], face_centre)
         np.add.at(count, faces[:, k], 1.0)
         np.minimum.at(shortest, faces[:, k], np.minimum(lengths[:, k], lengths[:, (k + 1) % 3]))
     towards = centre[shared] / np.maximum(count[shared], 1.0)[:, None] - v[shared]
