@@ -62,7 +62,7 @@ def _add_decompose_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--inlay", type=float, default=d.inlay, help=f"how much further each step reaches, mm (default {d.inlay:g})")
     p.add_argument("--clearance", type=float, default=d.clearance,
                    help=f"gap between shell and skeleton, mm (default {d.clearance:g}, MJF PA12)")
-    p.add_argument("--mould", action="store_true", help="mould variant: no steps (the snaps that would hold its shells are not built yet)")
+    p.add_argument("--mould", action="store_true", help="mould variant: no steps; fabricate holds the shells by snaps on their sides (the skeleton is then at least 3.34 mm deep)")
 
 
 def _parser() -> argparse.ArgumentParser:

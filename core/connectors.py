@@ -334,12 +334,17 @@ def _pin_dimensions(spec: ConnectorSpec) -> dict:
     }
 
 
+def cantilever_length(thickness: float, deflection: float) -> tuple[float, float]:
+    """The shortest rectangular cantilever (mm, rounded up to 0.5 mm) of this thickness that bends
+    ``deflection`` mm at its tip within PERMISSIBLE_STRAIN (eps = 1.5 t y / L^2), and its strain."""
+    length = math.ceil(math.sqrt(1.5 * thickness * deflection / PERMISSIBLE_STRAIN) / 0.5 - 1e-9) * 0.5
+    return length, 1.5 * thickness * deflection / length**2
+
+
 def _snap_dimensions(spec: ConnectorSpec) -> dict:
     t, y, b = spec.beam_thickness, spec.undercut, spec.beam_width
     gap = PRINTED_CLEARANCE[spec.fit]
-    # rectangular cantilever: eps = 1.5 t y / L^2  ->  L = sqrt(1.5 t y / eps), rounded up to 0.5 mm
-    length = math.ceil(math.sqrt(1.5 * t * y / PERMISSIBLE_STRAIN) / 0.5 - 1e-9) * 0.5
-    strain = 1.5 * t * y / length**2
+    length, strain = cantilever_length(t, y)
     ramp = (y + gap) / math.tan(math.radians(LEAD_IN_DEG))
     hook_len = HOOK_TOP + ramp
     notch = (-(b / 2 + gap), b / 2 + gap, length - gap, length + hook_len + gap, y + gap)

@@ -115,14 +115,14 @@ class Decomposition:
         }
 
 
-MOULD_NOT_HELD = ("mould variant: nothing holds the shells in the skeleton yet (the snaps on their sides are "
-                  "not built): each sits in the top layer with the clearance around it and no step under it; "
-                  "glue the shells in, or decompose without --mould to seat them on steps")
+MOULD_NOT_HELD = ("no steps (the mould variant): nothing in these parts holds the shells in the skeleton; "
+                  "`tessera fabricate` adds snaps on their sides and pockets in the skeleton's wall for them "
+                  "(core.shell_snaps); printed from these parts alone, the shells must be glued in")
 
 
 def params_warnings(params: DecomposeParams) -> list[str]:
     """What a user must know before printing parts made with these parameters."""
-    return [MOULD_NOT_HELD] if params.mould else []
+    return [MOULD_NOT_HELD] if params.n_steps == 0 else []
 
 
 def part_entry(part: Part) -> dict:

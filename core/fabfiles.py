@@ -12,7 +12,6 @@ import numpy as np
 
 from .atomic import write_text
 from .cuts import write_cuts
-from .decompose import params_warnings
 from .export import write_build_3mf, write_stl
 from .fabricate import Fabrication, label_numbers
 from .labels import bin_of
@@ -50,10 +49,37 @@ def assembly_order(fab: Fabrication) -> list[str]:
     return order
 
 
+MIN_SNAPS = 2  # a shell held by fewer snaps than this can tilt out of its opening
+
+
+def shell_snap_report(fab: Fabrication) -> dict | None:
+    """The snaps holding the shells of a skeleton without steps (None where it has steps): their
+    sizes, how many were built, and the shells (by label) with fewer than asked for, and why."""
+    if fab.decomposition.params.n_steps:
+        return None
+    from .shell_snaps import SNAPS_PER_SHELL, dimensions
+
+    dec = fab.decomposition
+    label_of = {p.cell: lab for p, lab, kind in zip(fab.parts, fab.labels, fab.kinds) if kind == "shell"}
+    return {"per_shell": SNAPS_PER_SHELL, "built": len(fab.shell_snaps),
+            "dimensions_mm": dimensions(dec.params.shell, dec.shell_offset, dec.params.clearance),
+            "short": {label_of[c]: why for c, why in sorted(fab.shell_snap_notes.items())}}
+
+
 def fabrication_warnings(fab: Fabrication) -> list[str]:
-    """What a user must know before printing these parts (``decompose.params_warnings``: the
-    mould variant's loose shells)."""
-    return params_warnings(fab.decomposition.params)
+    """What a user must know before printing these parts: shells that too few snaps hold (where
+    the skeleton has no steps)."""
+    if fab.decomposition.params.n_steps:
+        return []
+    count: dict[int, int] = {}
+    for snap in fab.shell_snaps:
+        count[snap.cell] = count.get(snap.cell, 0) + 1
+    loose = [lab for p, lab, kind in zip(fab.parts, fab.labels, fab.kinds)
+             if kind == "shell" and count.get(p.cell, 0) < MIN_SNAPS]
+    if not loose:
+        return []
+    return [f"{len(loose)} shell(s) held by fewer than {MIN_SNAPS} snaps ({', '.join(loose[:12])}"
+            f"{', ...' if len(loose) > 12 else ''}): glue them in; report.json's shell_snaps says why"]
 
 
 def fabrication_report(fab: Fabrication, builds: list[dict] | None = None) -> dict:
@@ -72,6 +98,7 @@ def fabrication_report(fab: Fabrication, builds: list[dict] | None = None) -> di
                   "parts": list(c.parts) if c.parts else None, "connector": c.connector} for c in fab.cuts],
         "connectors_joined": sum(1 for c in fab.cuts if c.connector == "joined"),
         "label_notes": fab.label_notes,
+        "shell_snaps": shell_snap_report(fab),
         "warnings": fabrication_warnings(fab),
         "assembly_wavefront": fab.order_comparison,
         "builds": builds,

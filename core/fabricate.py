@@ -92,19 +92,26 @@ class Fabrication:
     label_notes: dict[str, str]
     order_comparison: dict
     timings: dict[str, float] = field(default_factory=dict)
+    shell_snaps: list = field(default_factory=list)
+    shell_snap_notes: dict[int, str] = field(default_factory=dict)
 
 
 @dataclass
 class CutSkeleton:
     """The skeleton cut into pieces (stage 1), or those pieces with their connectors joined
     (stage 2). pieces : closed skeleton parts; cuts : one record per arm (records of enabled cuts
-    name the two pieces they separate, by index into pieces); cut_half_width : mm."""
+    name the two pieces they separate, by index into pieces); cut_half_width : mm; shells : the
+    shells (None: the decomposition's, as they are); shell_snaps, shell_snap_notes : the snaps
+    holding shells without steps (``core.shell_snaps``) and, per cell with fewer, why."""
 
     decomposition: Decomposition
     pieces: list[Part]
     cuts: list[CutRecord]
     cut_half_width: float
     timings: dict[str, float] = field(default_factory=dict)
+    shells: list[Part] | None = None
+    shell_snaps: list = field(default_factory=list)
+    shell_snap_notes: dict[int, str] = field(default_factory=dict)
 
 
 @dataclass
@@ -239,8 +246,11 @@ def cut_skeleton(dec: Decomposition, params: FabricateParams) -> CutSkeleton:
 
 
 def join_connectors(cut: CutSkeleton, params: FabricateParams) -> CutSkeleton:
-    """Stage 2: the connector of ``params.connector`` joined across every enabled cut (a new
-    CutSkeleton; ``cut`` is left as it was)."""
+    """Stage 2: the connector of ``params.connector`` joined across every enabled cut, and where
+    the skeleton has no steps, the snaps that hold the shells at their sides (a new CutSkeleton;
+    ``cut`` is left as it was)."""
+    from .shell_snaps import hold_shells
+
     timings = dict(cut.timings)
     clock = _Clock(timings)
     records = [replace(rec) for rec in cut.cuts]
@@ -248,7 +258,11 @@ def join_connectors(cut: CutSkeleton, params: FabricateParams) -> CutSkeleton:
     pieces = _join_connectors(list(cut.pieces), records, params, dec.params, dec.tessellation.context)
     pieces = [stl_safe(p) for p in pieces]
     clock.lap("connectors")
-    return CutSkeleton(dec, pieces, records, cut.cut_half_width, timings)
+    shells, snaps, notes = list(dec.shells), [], {}
+    if dec.params.n_steps == 0:
+        shells, pieces, snaps, notes = hold_shells(shells, pieces, dec)
+        clock.lap("shell snaps")
+    return CutSkeleton(dec, pieces, records, cut.cut_half_width, timings, shells, snaps, notes)
 
 
 def label_parts(connected: CutSkeleton, params: FabricateParams,
@@ -262,7 +276,7 @@ def label_parts(connected: CutSkeleton, params: FabricateParams,
     tess = dec.tessellation
     pieces = connected.pieces
     numbers, comparison = _shell_numbers(tess)
-    shells = list(dec.shells)
+    shells = list(dec.shells if connected.shells is None else connected.shells)
     piece_cells = [_cells_touched(tess, p) for p in pieces]
     labels = [f"{numbers[s.cell]}" for s in shells] + [_junction_label(c, numbers) for c in piece_cells]
     labels = _unique(labels)
@@ -295,7 +309,7 @@ def pack_parts(labelled: LabelledParts, params: FabricateParams) -> Fabrication:
     connected = labelled.connected
     return Fabrication(connected.decomposition, params, labelled.parts, labelled.labels, labelled.kinds,
                        labelled.neighbours, labelled.cuts, connected.cut_half_width, packing, labelled.label_notes,
-                       labelled.order_comparison, timings)
+                       labelled.order_comparison, timings, connected.shell_snaps, connected.shell_snap_notes)
 
 
 def _containing(pieces: list, point: np.ndarray) -> int:

@@ -8,8 +8,9 @@ the outer surface, T shell, C clearance, R rise, I inlay):
     step k       x <= k I             T + C + (k - 1) R <= z <= T + C + k R
 
 so the shell sits in the top layer's inlay with C at its sides and C above step 1. The mould
-variant has no steps: the top layer alone, T + R deep, is to hold the shells by snaps at their
-sides (not built yet: ``fabfiles.fabrication_warnings``).
+variant has no steps: the top layer alone, T + R deep (at least ``shell_snaps.needed_depth``),
+whose wall holds the pockets of the snaps on the shells' sides (``core.shell_snaps``, built by
+fabrication).
 """
 
 from __future__ import annotations
@@ -89,8 +90,7 @@ class DecomposeParams:
     rise : thickness of each step
     inlay : how much further each step reaches under the shell
     clearance : gap between a shell and the skeleton, sideways and below
-    mould : no steps (the mould-like variant; the snaps that would hold its shells at their sides are
-        not built yet, ``fabfiles.fabrication_warnings`` says so)
+    mould : no steps (the mould-like variant: fabrication holds its shells by snaps on their sides)
     """
 
     border: float = 4.0
@@ -128,8 +128,10 @@ class DecomposeParams:
     @property
     def depth(self) -> float:
         """The skeleton's depth below the outer surface, mm."""
-        if self.n_steps == 0:
-            return self.shell + self.rise
+        if self.n_steps == 0:   # the wall beside the shells holds their snaps' pockets (core.shell_snaps)
+            from .shell_snaps import needed_depth
+
+            return max(self.shell + self.rise, needed_depth(self.clearance))
         return self.shell + self.clearance + self.n_steps * self.rise
 
     @property

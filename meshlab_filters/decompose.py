@@ -45,7 +45,7 @@ _PART_LAYERS: "weakref.WeakKeyDictionary[pymeshlab.MeshSet, dict[int, list[int]]
     Param("rise", "float", "thickness of each step, in mm, > 0"),
     Param("inlay", "float", "how much further each step reaches under the shell, in mm, > clearance + 0.02"),
     Param("clearance", "float", "gap between a shell and the skeleton, sideways and below, in mm", min=0),
-    Param("mould", "bool", "no steps: the mould-like variant (its shells' side snaps are not built yet: fabricate warns)"),
+    Param("mould", "bool", "no steps: the mould-like variant (fabricate holds its shells by snaps on their sides)"),
     Param("backend", "str", "compute backend of the border retraction ('auto': OpenCL when a device works, "
           "else numpy)", choices=BACKENDS),
 )

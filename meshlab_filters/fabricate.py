@@ -54,7 +54,7 @@ _PART_LAYERS: "weakref.WeakKeyDictionary[pymeshlab.MeshSet, dict[int, list[int]]
     Param("rise", "float", "thickness of each step, in mm, > 0"),
     Param("inlay", "float", "how much further each step reaches under the shell, in mm, > clearance + 0.02"),
     Param("clearance", "float", "gap between a shell and the skeleton, sideways and below, in mm", min=0),
-    Param("mould", "bool", "no steps: the mould-like variant (its shells' side snaps are not built yet: fabricate warns)"),
+    Param("mould", "bool", "no steps: the mould-like variant (fabricate holds its shells by snaps on their sides)"),
     Param("build_x", "float", "printer build volume along x, in mm, > 0 (default HP 5200)"),
     Param("build_y", "float", "printer build volume along y, in mm, > 0"),
     Param("build_z", "float", "printer build volume along z, in mm, > 0"),

@@ -209,15 +209,53 @@ def test_a_cut_too_narrow_for_its_arm_is_widened_on_that_piece_only():
     assert sum(p.volume for p in pieces) == pytest.approx(2 * 24 * 3 * 40 - 24 * 3 * 0.14, rel=1e-3)
 
 
-def test_the_mould_variants_loose_shells_are_reported(fab):
-    from types import SimpleNamespace
+@pytest.fixture(scope="module")
+def mould_fab(dec):
+    from core.parts import DecomposeParams
 
-    from core.decompose import MOULD_NOT_HELD
-    from core.fabfiles import fabrication_report, fabrication_warnings
+    mould = decompose(dec.tessellation, DecomposeParams(mould=True), backend("numpy"))
+    return fabricate(mould, FabricateParams(build_volume=(200.0, 200.0, 120.0), connector="snap", spacing=3.0))
 
-    assert fabrication_report(fab)["warnings"] == []  # shells seated on steps
-    mould = SimpleNamespace(decomposition=SimpleNamespace(params=SimpleNamespace(mould=True)))
-    assert fabrication_warnings(mould) == [MOULD_NOT_HELD]
+
+def test_the_mould_variants_shells_are_held_by_snaps_in_pockets(fab, mould_fab):
+    """Without steps, snaps on the shells' sides catch in pockets of the skeleton's wall: each nub
+    reaches into where the wall was (so pulling the shell out meets it), is clear of the
+    skeleton as built (its pocket took the wall there), and its beam is cut free of the shell."""
+    from core.connectors import MIN_WALL
+    from core.fabfiles import MIN_SNAPS, fabrication_report
+    from core.parts import _stl_manifold
+    from core.shell_snaps import snap_solids
+
+    assert fabrication_report(fab)["shell_snaps"] is None and fabrication_report(fab)["warnings"] == []  # steps
+    dec = mould_fab.decomposition
+    report = fabrication_report(mould_fab)["shell_snaps"]
+    dims = report["dimensions_mm"]
+    assert dims["strain"] <= dims["permissible_strain"]
+    assert dims["pocket"][0] >= MIN_WALL and dims["needed_depth"] <= dec.params.depth   # wall above and below
+    snaps = mould_fab.shell_snaps
+    per_cell = np.bincount([s.cell for s in snaps], minlength=len(dec.shells))
+    assert report["built"] == len(snaps) and np.mean(per_cell >= MIN_SNAPS) >= 0.75, per_cell
+    short = {lab for p, lab in zip(mould_fab.parts, mould_fab.labels) if p.cell >= 0 and per_cell[p.cell] < 3}
+    assert set(report["short"]) == short
+    loose = [lab for p, lab in zip(mould_fab.parts, mould_fab.labels) if p.cell >= 0 and per_cell[p.cell] < MIN_SNAPS]
+    assert bool(loose) == bool(fabrication_report(mould_fab)["warnings"])
+    solids = snap_solids(dec.params.shell, dec.shell_offset, dec.params.clearance)
+
+    def placed(mesh, frame):
+        return _stl_manifold(mesh.vertices @ frame[:3, :3].T + frame[:3, 3], mesh.faces)
+
+    skeleton = dec.skeleton[0].manifold()
+    pieces = [p.manifold() for p, k in zip(mould_fab.parts, mould_fab.kinds) if k == "junction"]
+    shell_of = {p.cell: p.manifold() for p in mould_fab.parts if p.cell >= 0}
+    for snap in snaps:
+        nub, slot = placed(solids.add_shell, snap.frame), placed(solids.cut_shell, snap.frame)
+        assert (nub ^ skeleton).volume() > 0.5, snap.cell               # the catch: into the wall as decomposed
+        assert all((nub ^ p).volume() < 1e-3 for p in pieces), snap.cell  # clear of the pockets' walls
+        assert (nub ^ shell_of[snap.cell]).volume() == pytest.approx(nub.volume(), rel=1e-3)   # part of its shell
+        assert (slot ^ shell_of[snap.cell]).volume() < 1e-3                # the beam is free
+    for p in mould_fab.parts:
+        assert check_solid(p.vertices, p.faces).ok and trimesh.Trimesh(p.vertices.astype(np.float32),
+                                                                      p.faces).is_watertight, p.name
 
 
 def test_parts_touching_themselves_are_parted_for_their_stl():

@@ -68,7 +68,7 @@ PROPERTIES = (
     PropertySpec("App::PropertyLength", "Clearance", GROUP,
                  "Gap between a shell and the skeleton, sideways and below", 0.4),
     PropertySpec("App::PropertyBool", "Mould", GROUP,
-                 "Mould-like variant: no steps (its shells' side snaps are not built yet: glue them in)", False),
+                 "Mould-like variant: no steps; the fabrication holds the shells by snaps on their sides", False),
     PropertySpec("App::PropertyString", "Status", RESULT_GROUP,
                  "Outcome of the last recompute", "", mode=READ_ONLY, output=True),
     PropertySpec("App::PropertyInteger", "ShellCount", RESULT_GROUP, "Number of shells", 0,

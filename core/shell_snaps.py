@@ -1,0 +1,275 @@
+"""Snap-fits that hold the shells of a skeleton without steps (the mould variant, SPEC section 4):
+a cantilever on each shell's side and its counterpart, a pocket, in the skeleton's wall.
+
+Each snap is built in a local *rim frame* (mm):
+
+- origin : a point of the shell's rim on the outer surface, at the beam's root;
+- +x : along the rim; +z : the outer surface's normal (out of the model);
+- +y = z cross x : across the rim, out of the shell towards the skeleton's wall.
+
+The shell fills y <= 0 and -T <= z <= 0 (T its thickness); the wall's face stands at y = gap
+(the side clearance) and reaches down to the skeleton's depth. The snap:
+
+- the *beam* is the shell's own rim, x in [0, L], y in [-BEAM, 0]: an L-shaped slot through the
+  shell (``SLOT`` wide, along the beam's inner side and across its free end) frees it, so it
+  bends inwards, into the slot, as the shell is pressed in. L is the shortest beam that bends
+  UNDERCUT within the permissible strain of PA12 (``connectors.cantilever_length``);
+- the *nub* hangs from the beam's free end below the shell: its top is a flat catch at depth
+  MIN_WALL + clearance, reaching UNDERCUT into the wall; below it a ramp at LEAD_IN_DEG to the
+  insertion direction deflects the beam as the nub passes the wall's top edge;
+- the *pocket* in the wall takes the nub with the clearance all round and leaves MIN_WALL of
+  wall above and below it. Pulling the shell out meets the catch; pushing it further in must
+  deflect the beam again on the pocket's floor (the same force as putting it in).
+
+So the skeleton must reach ``needed_depth`` below the outer surface (``DecomposeParams.depth``
+gives the mould variant that much). Sites are straight runs of the rim (within STRAIGHT mm of a
+line over the snap's length), SNAPS_PER_SHELL of them spread along the rim; each is checked on
+the real parts before it is built: the beam lies in the shell, the pocket with its walls in one
+skeleton piece (not across a cut, not through the surface or into a neighbour's pocket), and
+the nub clear of the skeleton outside its pocket. The solids are cadquery solids (cached per
+size) moved into place; shells and pieces are joined with manifold3d.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+from functools import lru_cache
+
+import numpy as np
+
+from .connectors import (LEAD_IN_DEG, MIN_WALL, PERMISSIBLE_STRAIN, TriMesh, VOLUME_TOL, _box, _fuse, _manifold,
+                         cantilever_length, tessellate_shape)
+from .errors import TesseraError
+
+BEAM = 1.0  # mm: the beam's thickness across the rim (as the cut snaps' beams: >= 1 mm)
+UNDERCUT = 0.5  # mm: how far the nub reaches into the wall (the beam's deflection)
+SLOT = UNDERCUT + 0.2  # mm: the slot behind the beam leaves it 0.2 mm more than its deflection
+NUB_WIDTH = 2.0  # mm along the rim
+CATCH = 0.5  # mm: the nub's flat at full reach, below the catch
+RAMP_START = 0.1  # mm: the ramp starts this far inside the wall's face
+END_MARGIN = 0.5  # mm of straight rim kept beyond each end of the snap
+STRAIGHT = 0.15  # mm: the rim's largest distance from the snap's line over its length
+SNAPS_PER_SHELL = 3
+TRIES = 4  # candidate sites tried per share of the rim
+IN_MATERIAL = 0.97  # share of a check region that must be part material
+_EXTRA = 0.5  # cutters reach past the faces they open
+
+
+def dimensions(shell: float, gap: float, clearance: float) -> dict:
+    """The snap's sizes (mm) for shells ``shell`` thick with ``gap`` to the wall at their sides;
+    ``clearance`` is kept around the nub in its pocket. Depths are positive downwards."""
+    length, strain = cantilever_length(BEAM, UNDERCUT)
+    catch = MIN_WALL + clearance                      # the catch's depth: wall and clearance above it
+    ramp = (UNDERCUT + RAMP_START) / math.tan(math.radians(LEAD_IN_DEG))
+    bottom = catch + CATCH + ramp                     # the nub's lowest point
+    return {"beam_thickness": BEAM, "beam_length": length, "undercut": UNDERCUT, "strain": strain,
+            "permissible_strain": PERMISSIBLE_STRAIN, "slot": SLOT, "nub_width": NUB_WIDTH, "gap": gap,
+            "reach": gap + UNDERCUT, "catch_depth": catch, "nub_bottom": bottom, "ramp_length": ramp,
+            "clearance": clearance, "shell": shell, "pocket": (catch - clearance, bottom + clearance),
+            "needed_depth": bottom + clearance + MIN_WALL, "run": length + SLOT + 2 * END_MARGIN}
+
+
+def needed_depth(clearance: float) -> float:
+    """How deep (mm) the skeleton's wall must reach for the snaps' pockets (their walls included)."""
+    return dimensions(1.0, 0.0, clearance)["needed_depth"]
+
+
+@dataclass(frozen=True)
+class SnapSolids:
+    """A snap's solids in its rim frame. add_shell (nub), cut_shell (slot), cut_skeleton (pocket);
+    the check regions beam (must lie in the shell) and wall (in one skeleton piece)."""
+
+    add_shell: TriMesh
+    cut_shell: TriMesh
+    cut_skeleton: TriMesh
+    beam: TriMesh
+    wall: TriMesh
+
+
+@lru_cache(maxsize=16)
+def snap_solids(shell: float, gap: float, clearance: float) -> SnapSolids:
+    """The solids of ``dimensions(shell, gap, clearance)``, tessellated (cached)."""
+    import cadquery as cq
+
+    d = dimensions(shell, gap, clearance)
+    length, reach, catch, bottom = d["beam_length"], d["reach"], d["catch_depth"], d["nub_bottom"]
+    x0 = length - NUB_WIDTH
+    foot = _box(x0, length, -BEAM, 0.0, -bottom, -shell / 2)
+    profile = [(-BEAM / 2, -catch), (reach, -catch), (reach, -catch - CATCH), (gap - RAMP_START, -bottom),
+               (-BEAM / 2, -bottom)]                                    # (y, z), extruded along x
+    prism = cq.Workplane("YZ", origin=(x0, 0, 0)).polyline(profile).close().extrude(NUB_WIDTH).val()
+    z0, z1 = -shell - _EXTRA, _EXTRA
+    slot = _fuse(_box(0.0, length + SLOT, -BEAM - SLOT, -BEAM, z0, z1),
+                 _box(length, length + SLOT, -BEAM - SLOT, _EXTRA, z0, z1))
+    top, low = d["pocket"]
+    c = clearance
+    pocket = _box(x0 - c, length + c, gap - 0.3, reach + c, -low, -top)
+    beam = _box(0.0, length + SLOT, -BEAM - SLOT - 0.2, -0.2, -shell + 0.1, -0.1)
+    wall = _box(x0 - c - MIN_WALL, length + c + MIN_WALL, gap + 0.1, reach + c + MIN_WALL,
+                -low - MIN_WALL, -top + 0.8 * MIN_WALL)
+    mesh = {name: tessellate_shape(s, f"shell snap {name}") for name, s in
+            {"nub": _fuse(foot, prism), "slot": slot, "pocket": pocket, "beam": beam, "wall": wall}.items()}
+    return SnapSolids(mesh["nub"], mesh["slot"], mesh["pocket"], mesh["beam"], mesh["wall"])
+
+
+@dataclass(frozen=True)
+class ShellSnap:
+    """A snap built: the shell's cell, its (4, 4) rim frame (columns x, y, z, origin; world mm)
+    and the skeleton piece (index) whose wall holds its pocket."""
+
+    cell: int
+    frame: np.ndarray
+    piece: int
+
+
+# -- sites ---------------------------------------------------------------------------------------
+
+def rim_loops(layout, cell: int) -> list[np.ndarray]:
+    """The boundary loops of a cell's shell on the layout's surface, as vertex indices in order
+    (the shell on the left seen from outside), longest first."""
+    from .solids import boundary_edges
+
+    edges = boundary_edges(layout.faces[layout.beyond[:, 0] & (layout.cell == cell)])
+    following = dict(zip(edges[:, 0].tolist(), edges[:, 1].tolist()))
+    seen: set[int] = set()
+    loops = []
+    for start in following:
+        if start in seen:
+            continue
+        loop, v = [], start
+        while v in following and v not in seen:
+            seen.add(v)
+            loop.append(v)
+            v = following[v]
+        if v == start and len(loop) >= 3:
+            loops.append(np.array(loop))
+    return sorted(loops, key=len, reverse=True)
+
+
+def rim_sites(layout, cell: int, run: float) -> list[tuple[float, float, np.ndarray]]:
+    """Candidate snap frames along the cell's longest rim loop: (position along the rim as a share
+    of its length, largest distance of the rim from the snap's line (mm), (4, 4) frame), for runs
+    ``run`` mm long that are straight within STRAIGHT."""
+    loops = rim_loops(layout, cell)
+    if not loops:
+        return []
+    loop = loops[0]
+    p = layout.vertices[loop]
+    normal = -layout.directions[loop]
+    normal /= np.linalg.norm(normal, axis=1, keepdims=True)
+    step = np.linalg.norm(np.roll(p, -1, axis=0) - p, axis=1)
+    total = float(step.sum())
+    if total < 2 * run:
+        return []
+    s = np.concatenate([[0.0], np.cumsum(np.concatenate([step, step]))])   # arc length, twice round
+    pp = np.concatenate([p, p, p[:1]])
+    nn = np.concatenate([normal, normal, normal[:1]])
+    sites = []
+    for i in range(len(loop)):
+        j = int(np.searchsorted(s, s[i] + run))
+        share = (s[i] + run - s[j - 1]) / max(s[j] - s[j - 1], 1e-12)
+        end = pp[j - 1] + share * (pp[j] - pp[j - 1])
+        chord = end - pp[i]
+        along = chord / np.linalg.norm(chord)
+        inside = pp[i:j] - pp[i]
+        off = inside - np.outer(inside @ along, along)
+        deviation = float(np.linalg.norm(off, axis=1).max()) if len(off) else 0.0
+        if deviation > STRAIGHT:
+            continue
+        x = -along                                     # against the loop: y = z x x points out of the shell
+        z = nn[i:j].sum(axis=0)
+        z -= (z @ x) * x
+        z /= np.linalg.norm(z)
+        frame = np.eye(4)
+        frame[:3, 0], frame[:3, 1], frame[:3, 2] = x, np.cross(z, x), z
+        frame[:3, 3] = end + END_MARGIN * x
+        sites.append((s[i] / total, deviation, frame))
+    return sites
+
+
+# -- building ------------------------------------------------------------------------------------
+
+def _placed(mesh: TriMesh, frame: np.ndarray):
+    return _manifold(mesh.vertices @ frame[:3, :3].T + frame[:3, 3], mesh.faces)
+
+
+def _share_inside(region, solid) -> float:
+    return (region ^ solid).volume() / max(region.volume(), 1e-12)
+
+
+def hold_shells(shells: list, pieces: list, dec, per_shell: int = SNAPS_PER_SHELL
+                ) -> tuple[list, list, list[ShellSnap], dict[int, str]]:
+    """Snaps on the sides of every shell of a decomposition without steps, their pockets in the
+    skeleton pieces. shells, pieces : Parts (closed solids); dec : the Decomposition (its layout
+    and parameters). Returns the shells and pieces with the snaps joined, the snaps built, and
+    per cell that got fewer than ``per_shell`` snaps, why."""
+    import manifold3d as m3d
+
+    dp = dec.params
+    d = dimensions(dp.shell, dec.shell_offset, dp.clearance)
+    solids = snap_solids(dp.shell, dec.shell_offset, dp.clearance)
+    piece_mans = [p.manifold() for p in pieces]
+    boxes = [np.array(m.bounding_box()).reshape(2, 3) for m in piece_mans]
+    snaps: list[ShellSnap] = []
+    notes: dict[int, str] = {}
+    out_shells = []
+    for shell in shells:
+        sites = rim_sites(dec.layout, shell.cell, d["run"])
+        shell_man = shell.manifold()
+        built: list[np.ndarray] = []
+        reasons: set[str] = set()
+        for k in range(per_shell):
+            share = [site for site in sites if k / per_shell <= site[0] < (k + 1) / per_shell]
+            for _, _, frame in sorted(share, key=lambda site: site[1])[:TRIES]:
+                why = _fits(frame, shell_man, piece_mans, boxes, solids)
+                if isinstance(why, str):
+                    reasons.add(why)
+                    continue
+                piece_mans[why] = piece_mans[why] - _placed(solids.cut_skeleton, frame)
+                snaps.append(ShellSnap(shell.cell, frame, why))
+                built.append(frame)
+                break
+        if len(built) < per_shell:
+            notes[shell.cell] = (f"{len(built)} of {per_shell} snaps: " + ("; ".join(sorted(reasons)) if reasons else
+                                 f"the rim has too few straight runs {d['run']:.1f} mm long"))
+        if built:
+            man = m3d.Manifold.batch_boolean([shell_man] + [_placed(solids.add_shell, f) for f in built],
+                                             m3d.OpType.Add)
+            man = m3d.Manifold.batch_boolean([man] + [_placed(solids.cut_shell, f) for f in built],
+                                             m3d.OpType.Subtract)
+            shell = _from_manifold(shell, man)
+        out_shells.append(shell)
+    out_pieces = [p if m is p.manifold() else _from_manifold(p, m) for p, m in zip(pieces, piece_mans)]
+    return out_shells, out_pieces, snaps, notes
+
+
+def _fits(frame: np.ndarray, shell_man, piece_mans: list, boxes: list, solids: SnapSolids) -> int | str:
+    """The index of the skeleton piece that holds a snap at ``frame``, or why none does."""
+    if _share_inside(_placed(solids.beam, frame), shell_man) < IN_MATERIAL:
+        return "the rim is not straight enough or the shell too thin for the beam"
+    wall = _placed(solids.wall, frame)
+    lo, hi = np.array(wall.bounding_box()).reshape(2, 3)
+    near = [i for i, b in enumerate(boxes) if np.all(b[0] <= hi) and np.all(lo <= b[1])]
+    shares = {i: _share_inside(wall, piece_mans[i]) for i in near}
+    best = max(shares, key=shares.get, default=None)
+    if best is None or shares[best] < IN_MATERIAL:
+        return "no wall around the pocket (a cut, a pocket beside it or a thin skeleton there)"
+    nub = _placed(solids.add_shell, frame) - _placed(solids.cut_skeleton, frame)
+    if any((nub ^ piece_mans[i]).volume() > VOLUME_TOL for i in near):
+        return "the nub would run into the skeleton"
+    return best
+
+
+def _from_manifold(part, man):
+    """The part with the mesh of a Manifold (checked closed, and as its STL reads back)."""
+    import manifold3d as m3d
+
+    from .parts import stl_safe
+
+    if man.status() != m3d.Error.NoError or man.is_empty():
+        raise TesseraError(f"{part.name} with its shell snaps is not a closed solid ({man.status()})")
+    mesh = man.to_mesh64()
+    v = np.array(mesh.vert_properties[:, :3], dtype=np.float64)
+    f = np.array(mesh.tri_verts, dtype=np.int64)
+    return stl_safe(replace(part, vertices=v, faces=f, volume=float(man.volume())))
