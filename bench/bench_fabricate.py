@@ -13,16 +13,21 @@ import sys
 import tempfile
 import time
 
+import numpy as np
+
 from bench.bench_decompose import _machine, bunny_context
 from bench.bench_growth import wait_quiet
+from bench.bench_packing import spacing_bound
 from bench.common import replace_section
 from core.decompose import decompose
 from core.fabfiles import write_fabrication
 from core.fabricate import FabricateParams, fabricate
 from core.fields import get_backend
+from core.parts import DecomposeParams
 from core.tessellation import TessellationOptions, tessellate
 
 SECTION = "## Fabrication (end to end)"
+MOULD_SECTION = "## Fabrication, mould variant (end to end)"
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -31,6 +36,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--cells", type=int, default=90)
     ap.add_argument("--connector", default="snap")
     ap.add_argument("--backend", default="auto")
+    ap.add_argument("--mould", action="store_true", help="the mould variant (no steps; shells held by side snaps)")
+    ap.add_argument("--bound-sample", type=int, default=0,
+                    help="measure the spacing bound on this many parts of each kind (bench_packing.spacing_bound)")
     ap.add_argument("--write", action="store_true", help=f"replace '{SECTION}' in BENCHMARKS.md")
     args = ap.parse_args(argv)
     log = lambda msg: print(msg, file=sys.stderr, flush=True)  # noqa: E731
@@ -41,7 +49,7 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.perf_counter()
     tess = tessellate(ctx, TessellationOptions(cells=args.cells, placement="voxel"), backend=backend)
     t1 = time.perf_counter()
-    dec = decompose(tess, None, backend)
+    dec = decompose(tess, DecomposeParams(mould=args.mould), backend)
     t2 = time.perf_counter()
     fab = fabricate(dec, FabricateParams(connector=args.connector))
     t3 = time.perf_counter()
@@ -51,10 +59,13 @@ def main(argv: list[str] | None = None) -> int:
     total = t4 - t0
     builds = report["builds"]
     best = max(b["packed_density"] for b in builds)
-    lines = [SECTION, "",
-             f"`python -m bench.bench_fabricate --size {args.size:g} --cells {args.cells} --connector {args.connector}`, "
-             f"{dt.date.today()}, {_machine()}, backend {backend.name}.",
-             f"Stanford bunny at {args.size:g} mm ({len(ctx.vertices)} growth vertices), {args.cells} voxel cells, default "
+    section = MOULD_SECTION if args.mould else SECTION
+    flags = (" --mould" if args.mould else "") + (f" --bound-sample {args.bound_sample}" if args.bound_sample else "")
+    lines = [section, "",
+             f"`python -m bench.bench_fabricate --size {args.size:g} --cells {args.cells} --connector {args.connector}"
+             f"{flags}`, {dt.date.today()}, {_machine()}, backend {backend.name}.",
+             f"Stanford bunny at {args.size:g} mm ({len(ctx.vertices)} growth vertices), {args.cells} voxel cells, "
+             f"{'mould variant (no steps, ' + f'{dec.params.depth:.2f} mm deep)' if args.mould else 'default'} "
              "decomposition, HP 5200 volume (380 x 284 x 380 mm), 3 mm spacing.", "",
              "| stage | seconds |", "|---|---|",
              f"| tessellation | {t1 - t0:.1f} |", f"| decomposition | {t2 - t1:.1f} |"]
@@ -70,10 +81,24 @@ def main(argv: list[str] | None = None) -> int:
               f"{whole}. Labels debossed: {len(fab.labels) - len(fab.label_notes)} of {len(fab.labels)} "
               f"({sum(k == 'shell' and lab not in fab.label_notes for lab, k in zip(fab.labels, fab.kinds))} of "
               f"{report['shells']} shells)."]
+    if report["shell_snaps"] is not None:
+        snaps = report["shell_snaps"]
+        per_cell = np.bincount([s.cell for s in fab.shell_snaps], minlength=report["shells"])
+        lines += ["", f"Shell snaps: {snaps['built']} of {snaps['per_shell'] * report['shells']} "
+                  f"({', '.join(f'{np.sum(per_cell == k)} shells with {k}' for k in range(snaps['per_shell'] + 1))}); "
+                  f"warnings: {report['warnings'] or 'none'}."]
+    if args.bound_sample:
+        volumes = np.array([p.volume for p in fab.parts])
+        bound, ratio = spacing_bound([(p.vertices, p.faces) for p in fab.parts], [p.name for p in fab.parts],
+                                     volumes, fab.params.spacing, args.bound_sample)
+        kinds = ", ".join(f"{k}s {100 * r:.1f}%" for k, r in ratio.items())
+        lines += ["", f"Bound for any packing of these parts at {fab.params.spacing:g} mm spacing in a deep build "
+                  f"(bench_packing.spacing_bound, measured on {args.bound_sample} parts of each kind: {kinds}): "
+                  f"{100 * bound:.1f}%."]
     text = "\n".join(lines) + "\n"
     print(text)
     if args.write:
-        replace_section(SECTION, text)
+        replace_section(section, text)
     return 0
 
 

@@ -823,6 +823,11 @@ def connector_breps(spec: ConnectorSpec | str, frame=None) -> dict[str, str]:
     ``Part.Shape().importBrepFromString(text)`` (never hand OCP objects to FreeCAD)."""
     spec = parse_connector(spec)
     shapes, _ = _shapes(spec)
+    return brep_texts(shapes, frame)
+
+
+def brep_texts(shapes: dict, frame=None) -> dict[str, str]:
+    """cadquery solids (by name) as BREP text, moved by a rigid (4, 4) frame (default identity)."""
     if not shapes:
         return {}
     import cadquery as cq

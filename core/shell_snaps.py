@@ -39,7 +39,7 @@ from functools import lru_cache
 import numpy as np
 
 from .connectors import (LEAD_IN_DEG, MIN_WALL, PERMISSIBLE_STRAIN, TriMesh, VOLUME_TOL, _box, _fuse, _manifold,
-                         cantilever_length, tessellate_shape)
+                         brep_texts, cantilever_length, tessellate_shape)
 from .errors import TesseraError
 
 BEAM = 1.0  # mm: the beam's thickness across the rim (as the cut snaps' beams: >= 1 mm)
@@ -87,9 +87,9 @@ class SnapSolids:
     wall: TriMesh
 
 
-@lru_cache(maxsize=16)
-def snap_solids(shell: float, gap: float, clearance: float) -> SnapSolids:
-    """The solids of ``dimensions(shell, gap, clearance)``, tessellated (cached)."""
+def snap_shapes(shell: float, gap: float, clearance: float) -> dict:
+    """The cadquery solids of ``dimensions(shell, gap, clearance)`` in the rim frame, by name: 'nub',
+    'slot', 'pocket' and the check regions 'beam' and 'wall' (see SnapSolids)."""
     import cadquery as cq
 
     d = dimensions(shell, gap, clearance)
@@ -108,9 +108,21 @@ def snap_solids(shell: float, gap: float, clearance: float) -> SnapSolids:
     beam = _box(0.0, length + SLOT, -BEAM - SLOT - 0.2, -0.2, -shell + 0.1, -0.1)
     wall = _box(x0 - c - MIN_WALL, length + c + MIN_WALL, gap + 0.1, reach + c + MIN_WALL,
                 -low - MIN_WALL, -top + 0.8 * MIN_WALL)
-    mesh = {name: tessellate_shape(s, f"shell snap {name}") for name, s in
-            {"nub": _fuse(foot, prism), "slot": slot, "pocket": pocket, "beam": beam, "wall": wall}.items()}
+    return {"nub": _fuse(foot, prism), "slot": slot, "pocket": pocket, "beam": beam, "wall": wall}
+
+
+@lru_cache(maxsize=16)
+def snap_solids(shell: float, gap: float, clearance: float) -> SnapSolids:
+    """The solids of ``snap_shapes``, tessellated (cached)."""
+    mesh = {name: tessellate_shape(s, f"shell snap {name}") for name, s in snap_shapes(shell, gap, clearance).items()}
     return SnapSolids(mesh["nub"], mesh["slot"], mesh["pocket"], mesh["beam"], mesh["wall"])
+
+
+def snap_breps(shell: float, gap: float, clearance: float, frame: np.ndarray) -> dict[str, str]:
+    """A placed snap's solids as BREP text for FreeCAD: 'nub' (joined to the shell), 'slot' (cut
+    from the shell), 'pocket' (cut from the skeleton)."""
+    shapes = snap_shapes(shell, gap, clearance)
+    return brep_texts({k: shapes[k] for k in ("nub", "slot", "pocket")}, frame)
 
 
 @dataclass(frozen=True)

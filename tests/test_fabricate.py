@@ -256,6 +256,26 @@ def test_the_mould_variants_shells_are_held_by_snaps_in_pockets(fab, mould_fab):
     for p in mould_fab.parts:
         assert check_solid(p.vertices, p.faces).ok and trimesh.Trimesh(p.vertices.astype(np.float32),
                                                                       p.faces).is_watertight, p.name
+    assert [e["shell"] for e in report["snaps"]] == [
+        lab for s in snaps for p, lab in zip(mould_fab.parts, mould_fab.labels) if p.cell == s.cell]
+
+
+def test_shell_snap_breps_are_the_solids_built(mould_fab, tmp_path):
+    """What FreeCAD shows of a shell snap (BREP text) is the solid joined to the parts."""
+    import cadquery as cq
+
+    from core.shell_snaps import snap_breps, snap_solids
+
+    dec, snap = mould_fab.decomposition, mould_fab.shell_snaps[0]
+    args = (dec.params.shell, dec.shell_offset, dec.params.clearance)
+    meshes = snap_solids(*args)
+    for name, text in snap_breps(*args, snap.frame).items():
+        (tmp_path / f"{name}.brep").write_text(text)
+        shape = cq.importers.importBrep(str(tmp_path / f"{name}.brep")).val()
+        mesh = {"nub": meshes.add_shell, "slot": meshes.cut_shell, "pocket": meshes.cut_skeleton}[name]
+        placed = trimesh.Trimesh(mesh.vertices @ snap.frame[:3, :3].T + snap.frame[:3, 3], mesh.faces)
+        assert shape.Volume() == pytest.approx(placed.volume, rel=1e-3), name
+        assert np.allclose(shape.Center().toTuple(), placed.center_mass, atol=1e-3), name
 
 
 def test_parts_touching_themselves_are_parted_for_their_stl():

@@ -191,6 +191,19 @@ try:
         doc.recompute()
     out["fab3"] = fab_state(fab, shapes=False)
     doc.saveAs(FCSTD)
+
+    # without steps: each shell snap's solids among the connectors, its nub part of its shell
+    dec.Mould = True
+    out["mould_recompute"] = doc.recompute()
+    out["mould_status"] = fab.Status
+    groups = children(fab)
+    parts = {c.PartName: c for c in groups["parts"].Group}
+    nubs = [c for c in groups["connectors"].Group if "Shell" in c.PropertiesList and c.Solid == "nub"]
+    out["mould_snaps"] = {"nubs": len(nubs), "built": json.loads(fab.Report)["shell_snaps"]["built"],
+                          "hidden": sorted({c.Solid for c in groups["connectors"].Group
+                                            if "Shell" in c.PropertiesList and not c.Visibility}),
+                          "inside": [(manifold(*c.Shape.tessellate(0.01)) ^ manifold(*parts[c.Shell].Mesh.Topology))
+                                     .volume() / manifold(*c.Shape.tessellate(0.01)).volume() for c in nubs[:3]]}
 except Exception:
     out["error"] = traceback.format_exc()
 with open(RESULT, "w") as fh:
@@ -399,6 +412,14 @@ def test_cuts_are_moved_and_switched_off_in_the_property_editor(built):
     assert not data["cut_off"]["enabled"] and "by hand" in data["cut_off"]["connector"]
     assert len(data["adjustments"]) == 2
     assert "CutAdjustments" in data["bad_adjustment_status"], data["bad_adjustment_status"]
+
+
+def test_the_mould_variant_shows_its_shell_snaps(built):
+    data, _ = built
+    assert data["mould_recompute"] and data["mould_status"].startswith("ok: "), data["mould_status"]
+    snaps = data["mould_snaps"]
+    assert snaps["nubs"] == snaps["built"] > 0 and snaps["hidden"] == ["pocket", "slot"]
+    assert all(share > 0.999 for share in snaps["inside"]), snaps["inside"]   # each nub is part of its shell
 
 
 def test_reopen_in_fresh_freecadcmd_keeps_the_parts(built, tmp_path: Path):

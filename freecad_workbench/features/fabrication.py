@@ -12,7 +12,9 @@ four groups of them:
                thick, as wide and deep as the engine's cut), built with cadquery
 ``Connectors`` one ``Part::Feature`` per connector solid at each joined cut (``add_a``,
                ``cut_a``, ..., ``hardware:bolt``), from ``core.connectors.connector_breps``; the
-               ``cut_*`` solids (what the connector removes) are hidden
+               ``cut_*`` solids (what the connector removes) are hidden; without steps (the
+               mould variant) also each shell snap's ``nub``, ``slot`` and ``pocket``
+               (``core.shell_snaps.snap_breps``), slot and pocket hidden
 ``Builds``     one group per build volume (``build_1``, ...), holding a placed copy
                (``App::Link`` to the part in Parts, ``LinkPlacement`` from the packing; the mesh
                is stored once) of each part in it (:func:`placed_mesh`); build
@@ -383,6 +385,24 @@ def connector_children(records, connector: str, names=None) -> list:
     return out
 
 
+def shell_snap_children(fab) -> list:
+    """Child specs of the solids of each shell snap (``Part::Feature``; the slot cut from the
+    shell and the pocket cut from the skeleton hidden), where the skeleton has no steps."""
+    from core.shell_snaps import snap_breps
+
+    dec = fab.decomposition
+    label_of = {p.cell: p.name for p, kind in zip(fab.parts, fab.kinds) if kind == "shell"}
+    junctions = [p.name for p, kind in zip(fab.parts, fab.kinds) if kind == "junction"]
+    out = []
+    for k, snap in enumerate(fab.shell_snaps):
+        texts = snap_breps(dec.params.shell, dec.shell_offset, dec.params.clearance, snap.frame)
+        for name, text in texts.items():
+            info = {"Shell": label_of[snap.cell], "Solid": name, "Parts": f"{label_of[snap.cell]} {junctions[snap.piece]}"}
+            out.append((f"snap_{k:03d}_{name}", "Part::Feature", f"shell_snap_{k:03d}_{name}",
+                        _shape_fill(text, info, CONNECTOR_COLOR, visible=False if name != "nub" else None)))
+    return out
+
+
 def build_children(packing, parts, found: Dict[str, object], build_volume, first_x: float,
                    gap: float, prefix: str) -> list:
     """Child specs of the builds: one group per build, holding an ``App::Link`` to each part in
@@ -428,8 +448,8 @@ def publish(obj, fab, seconds: float) -> None:
         _group_spec("parts", "Parts", part_children(fab.parts, fab.labels, fab.kinds, found), f"{prefix}_p"),
         _group_spec("cuts", "CutPlanes", cut_plane_children(fab.cuts, fab.cut_half_width, dec.params.depth),
                     f"{prefix}_c"),
-        _group_spec("connectors", "Connectors", connector_children(fab.cuts, fab.params.connector),
-                    f"{prefix}_k"),
+        _group_spec("connectors", "Connectors", connector_children(fab.cuts, fab.params.connector)
+                    + shell_snap_children(fab), f"{prefix}_k"),
         _group_spec("builds", "Builds", build_children(fab.packing, fab.parts, found, fab.params.build_volume,
                                                        first_x, mm(obj.BuildOffset), prefix), f"{prefix}_b"),
     ]
