@@ -63,10 +63,11 @@ def shell_snap_report(fab: Fabrication) -> dict | None:
     label_of = {p.cell: lab for p, lab, kind in zip(fab.parts, fab.labels, fab.kinds) if kind == "shell"}
     junctions = [lab for lab, kind in zip(fab.labels, fab.kinds) if kind == "junction"]
     return {"per_shell": SNAPS_PER_SHELL, "built": len(fab.shell_snaps),
-            "dimensions_mm": dimensions(dec.params.shell, dec.shell_offset, dec.params.clearance),
+            "dimensions_mm": {k: v for k, v in dimensions(dec.params.shell, 0.0, dec.params.clearance).items()
+                              if k not in ("gap", "reach")},   # each snap's own: its gap_mm, + undercut
             "short": {label_of[c]: why for c, why in sorted(fab.shell_snap_notes.items())},
             "snaps": [{"shell": label_of[s.cell], "junction": junctions[s.piece],
-                       "origin_mm": [round(float(x), 3) for x in s.frame[:3, 3]],
+                       "gap_mm": round(s.gap, 3), "origin_mm": [round(float(x), 3) for x in s.frame[:3, 3]],
                        "along_rim": [round(float(x), 4) for x in s.frame[:3, 0]]} for s in fab.shell_snaps]}
 
 

@@ -38,7 +38,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from .connectors import (LEAD_IN_DEG, MIN_WALL, PERMISSIBLE_STRAIN, TriMesh, VOLUME_TOL, _box, _fuse, _manifold,
+from .connectors import (LEAD_IN_DEG, MIN_WALL, PERMISSIBLE_STRAIN, TriMesh, VOLUME_TOL, _arrays, _box, _fuse, _manifold,
                          brep_texts, cantilever_length, tessellate_shape)
 from .errors import TesseraError
 
@@ -51,8 +51,10 @@ RAMP_START = 0.1  # mm: the ramp starts this far inside the wall's face
 END_MARGIN = 0.5  # mm of straight rim kept beyond each end of the snap
 STRAIGHT = 0.15  # mm: the rim's largest distance from the snap's line over its length
 SNAPS_PER_SHELL = 3
-TRIES = 4  # candidate sites tried per share of the rim
+TRIES = 6  # candidate sites tried per share of the rim, at least a snap's length apart
 IN_MATERIAL = 0.97  # share of a check region that must be part material
+MAX_GAP = 2.0  # mm: the widest gap from the rim to the wall that a snap bridges
+GAP_STEP = 0.02  # mm: snaps are sized for the measured gap rounded up to this
 _EXTRA = 0.5  # cutters reach past the faces they open
 
 
@@ -105,13 +107,13 @@ def snap_shapes(shell: float, gap: float, clearance: float) -> dict:
     top, low = d["pocket"]
     c = clearance
     pocket = _box(x0 - c, length + c, gap - 0.3, reach + c, -low, -top)
-    beam = _box(0.0, length + SLOT, -BEAM - SLOT - 0.2, -0.2, -shell + 0.1, -0.1)
+    beam = _box(0.0, length + SLOT, -BEAM - SLOT - 0.2, -0.2, -0.75 * shell, -0.25 * shell)  # the shell's middle
     wall = _box(x0 - c - MIN_WALL, length + c + MIN_WALL, gap + 0.1, reach + c + MIN_WALL,
-                -low - MIN_WALL, -top + 0.8 * MIN_WALL)
+                -low - 0.6 * MIN_WALL, -top + 0.6 * MIN_WALL)   # room for the surfaces' curvature
     return {"nub": _fuse(foot, prism), "slot": slot, "pocket": pocket, "beam": beam, "wall": wall}
 
 
-@lru_cache(maxsize=16)
+@lru_cache(maxsize=128)
 def snap_solids(shell: float, gap: float, clearance: float) -> SnapSolids:
     """The solids of ``snap_shapes``, tessellated (cached)."""
     mesh = {name: tessellate_shape(s, f"shell snap {name}") for name, s in snap_shapes(shell, gap, clearance).items()}
@@ -127,12 +129,14 @@ def snap_breps(shell: float, gap: float, clearance: float, frame: np.ndarray) ->
 
 @dataclass(frozen=True)
 class ShellSnap:
-    """A snap built: the shell's cell, its (4, 4) rim frame (columns x, y, z, origin; world mm)
-    and the skeleton piece (index) whose wall holds its pocket."""
+    """A snap built: the shell's cell, its (4, 4) rim frame (columns x, y, z, origin; world mm),
+    the skeleton piece (index) whose wall holds its pocket and the gap (mm) from the rim to that
+    wall there, for which it was sized (``snap_solids(shell, gap, clearance)``)."""
 
     cell: int
     frame: np.ndarray
     piece: int
+    gap: float
 
 
 # -- sites ---------------------------------------------------------------------------------------
@@ -220,7 +224,7 @@ def hold_shells(shells: list, pieces: list, dec, per_shell: int = SNAPS_PER_SHEL
 
     dp = dec.params
     d = dimensions(dp.shell, dec.shell_offset, dp.clearance)
-    solids = snap_solids(dp.shell, dec.shell_offset, dp.clearance)
+    probe = _probe(d)
     piece_mans = [p.manifold() for p in pieces]
     boxes = [np.array(m.bounding_box()).reshape(2, 3) for m in piece_mans]
     snaps: list[ShellSnap] = []
@@ -229,31 +233,66 @@ def hold_shells(shells: list, pieces: list, dec, per_shell: int = SNAPS_PER_SHEL
     for shell in shells:
         sites = rim_sites(dec.layout, shell.cell, d["run"])
         shell_man = shell.manifold()
-        built: list[np.ndarray] = []
+        built: list[tuple[float, np.ndarray, SnapSolids]] = []   # (share of the rim, frame, solids)
         reasons: set[str] = set()
-        for k in range(per_shell):
-            share = [site for site in sites if k / per_shell <= site[0] < (k + 1) / per_shell]
-            for _, _, frame in sorted(share, key=lambda site: site[1])[:TRIES]:
+        tried: list[np.ndarray] = []
+        # one snap per share of the rim first; then anywhere, away from those built
+        groups = [[s for s in sites if k / per_shell <= s[0] < (k + 1) / per_shell] for k in range(per_shell)]
+        for group in groups + [sites] * per_shell:
+            if len(built) == per_shell:
+                break
+            attempts = 0
+            for share, _, frame in sorted(group, key=lambda site: site[1]):
+                if attempts == TRIES:
+                    break
+                if any(np.linalg.norm(frame[:3, 3] - t) < d["run"] for t in tried) or any(
+                        min(abs(share - b), 1 - abs(share - b)) < 0.5 / per_shell for b, _, _ in built):
+                    continue              # what failed there (a cut, a thin wall) would fail again
+                tried.append(frame[:3, 3])
+                attempts += 1
+                gap = _wall_gap(_placed(probe, frame), piece_mans, boxes)
+                if gap > MAX_GAP:
+                    reasons.add(f"no wall within {MAX_GAP:g} mm of the rim")
+                    continue
+                solids = snap_solids(dp.shell, gap, dp.clearance)
                 why = _fits(frame, shell_man, piece_mans, boxes, solids)
                 if isinstance(why, str):
                     reasons.add(why)
                     continue
                 piece_mans[why] = piece_mans[why] - _placed(solids.cut_skeleton, frame)
-                snaps.append(ShellSnap(shell.cell, frame, why))
-                built.append(frame)
+                snaps.append(ShellSnap(shell.cell, frame, why, gap))
+                built.append((share, frame, solids))
                 break
         if len(built) < per_shell:
             notes[shell.cell] = (f"{len(built)} of {per_shell} snaps: " + ("; ".join(sorted(reasons)) if reasons else
                                  f"the rim has too few straight runs {d['run']:.1f} mm long"))
         if built:
-            man = m3d.Manifold.batch_boolean([shell_man] + [_placed(solids.add_shell, f) for f in built],
+            man = m3d.Manifold.batch_boolean([shell_man] + [_placed(s.add_shell, f) for _, f, s in built],
                                              m3d.OpType.Add)
-            man = m3d.Manifold.batch_boolean([man] + [_placed(solids.cut_shell, f) for f in built],
+            man = m3d.Manifold.batch_boolean([man] + [_placed(s.cut_shell, f) for _, f, s in built],
                                              m3d.OpType.Subtract)
             shell = _from_manifold(shell, man)
         out_shells.append(shell)
     out_pieces = [p if m is p.manifold() else _from_manifold(p, m) for p, m in zip(pieces, piece_mans)]
     return out_shells, out_pieces, snaps, notes
+
+
+def _probe(d: dict) -> TriMesh:
+    """A thin plate on the beam's outer face where the nub reaches out (rim frame): its gap to the
+    skeleton is the gap the snap bridges."""
+    import manifold3d as m3d
+
+    x0, z0, z1 = d["beam_length"] - NUB_WIDTH, -d["nub_bottom"], -d["catch_depth"]
+    return _arrays(m3d.Manifold.cube([NUB_WIDTH, 0.01, z1 - z0]).translate([x0, -0.01, z0]))
+
+
+def _wall_gap(probe, piece_mans: list, boxes: list) -> float:
+    """The smallest distance (mm) from the placed probe to the skeleton pieces near it, rounded
+    up to GAP_STEP (the snaps are sized per step); inf beyond MAX_GAP."""
+    lo, hi = np.array(probe.bounding_box()).reshape(2, 3)
+    near = [i for i, b in enumerate(boxes) if np.all(b[0] <= hi + MAX_GAP) and np.all(lo - MAX_GAP <= b[1])]
+    gap = min((probe.min_gap(piece_mans[i], MAX_GAP + 1.0) for i in near), default=math.inf)
+    return math.ceil(gap / GAP_STEP - 1e-9) * GAP_STEP if gap <= MAX_GAP else math.inf
 
 
 def _fits(frame: np.ndarray, shell_man, piece_mans: list, boxes: list, solids: SnapSolids) -> int | str:

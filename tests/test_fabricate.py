@@ -239,8 +239,6 @@ def test_the_mould_variants_shells_are_held_by_snaps_in_pockets(fab, mould_fab):
     assert set(report["short"]) == short
     loose = [lab for p, lab in zip(mould_fab.parts, mould_fab.labels) if p.cell >= 0 and per_cell[p.cell] < MIN_SNAPS]
     assert bool(loose) == bool(fabrication_report(mould_fab)["warnings"])
-    solids = snap_solids(dec.params.shell, dec.shell_offset, dec.params.clearance)
-
     def placed(mesh, frame):
         return _stl_manifold(mesh.vertices @ frame[:3, :3].T + frame[:3, 3], mesh.faces)
 
@@ -248,6 +246,7 @@ def test_the_mould_variants_shells_are_held_by_snaps_in_pockets(fab, mould_fab):
     pieces = [p.manifold() for p, k in zip(mould_fab.parts, mould_fab.kinds) if k == "junction"]
     shell_of = {p.cell: p.manifold() for p in mould_fab.parts if p.cell >= 0}
     for snap in snaps:
+        solids = snap_solids(dec.params.shell, snap.gap, dec.params.clearance)
         nub, slot = placed(solids.add_shell, snap.frame), placed(solids.cut_shell, snap.frame)
         assert (nub ^ skeleton).volume() > 0.5, snap.cell               # the catch: into the wall as decomposed
         assert all((nub ^ p).volume() < 1e-3 for p in pieces), snap.cell  # clear of the pockets' walls
@@ -267,7 +266,7 @@ def test_shell_snap_breps_are_the_solids_built(mould_fab, tmp_path):
     from core.shell_snaps import snap_breps, snap_solids
 
     dec, snap = mould_fab.decomposition, mould_fab.shell_snaps[0]
-    args = (dec.params.shell, dec.shell_offset, dec.params.clearance)
+    args = (dec.params.shell, snap.gap, dec.params.clearance)
     meshes = snap_solids(*args)
     for name, text in snap_breps(*args, snap.frame).items():
         (tmp_path / f"{name}.brep").write_text(text)

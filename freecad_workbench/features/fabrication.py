@@ -395,7 +395,7 @@ def shell_snap_children(fab) -> list:
     junctions = [p.name for p, kind in zip(fab.parts, fab.kinds) if kind == "junction"]
     out = []
     for k, snap in enumerate(fab.shell_snaps):
-        texts = snap_breps(dec.params.shell, dec.shell_offset, dec.params.clearance, snap.frame)
+        texts = snap_breps(dec.params.shell, snap.gap, dec.params.clearance, snap.frame)
         for name, text in texts.items():
             info = {"Shell": label_of[snap.cell], "Solid": name, "Parts": f"{label_of[snap.cell]} {junctions[snap.piece]}"}
             out.append((f"snap_{k:03d}_{name}", "Part::Feature", f"shell_snap_{k:03d}_{name}",
