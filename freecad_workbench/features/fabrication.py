@@ -385,22 +385,28 @@ def connector_children(records, connector: str, names=None) -> list:
     return out
 
 
-def shell_snap_children(fab) -> list:
+def shell_snap_children(dec, snaps, shells, pieces) -> list:
     """Child specs of the solids of each shell snap (``Part::Feature``; the slot cut from the
-    shell and the pocket cut from the skeleton hidden), where the skeleton has no steps."""
+    shell and the pocket cut from the skeleton hidden), where the skeleton has no steps.
+    dec : the Decomposition; snaps : its ``shell_snaps.ShellSnap`` list; shells, pieces : the
+    shell and skeleton Parts they name (by cell, by index)."""
     from core.shell_snaps import snap_breps
 
-    dec = fab.decomposition
-    label_of = {p.cell: p.name for p, kind in zip(fab.parts, fab.kinds) if kind == "shell"}
-    junctions = [p.name for p, kind in zip(fab.parts, fab.kinds) if kind == "junction"]
+    name_of = {p.cell: p.name for p in shells}
     out = []
-    for k, snap in enumerate(fab.shell_snaps):
+    for k, snap in enumerate(snaps):
         texts = snap_breps(dec.params.shell, snap.gap, dec.params.clearance, snap.frame)
         for name, text in texts.items():
-            info = {"Shell": label_of[snap.cell], "Solid": name, "Parts": f"{label_of[snap.cell]} {junctions[snap.piece]}"}
+            info = {"Shell": name_of[snap.cell], "Solid": name,
+                    "Parts": f"{name_of[snap.cell]} {pieces[snap.piece].name}"}
             out.append((f"snap_{k:03d}_{name}", "Part::Feature", f"shell_snap_{k:03d}_{name}",
                         _shape_fill(text, info, CONNECTOR_COLOR, visible=False if name != "nub" else None)))
     return out
+
+
+def _shells_and_pieces(fab) -> tuple[list, list]:
+    return ([p for p, kind in zip(fab.parts, fab.kinds) if kind == "shell"],
+            [p for p, kind in zip(fab.parts, fab.kinds) if kind == "junction"])
 
 
 def build_children(packing, parts, found: Dict[str, object], build_volume, first_x: float,
@@ -449,7 +455,7 @@ def publish(obj, fab, seconds: float) -> None:
         _group_spec("cuts", "CutPlanes", cut_plane_children(fab.cuts, fab.cut_half_width, dec.params.depth),
                     f"{prefix}_c"),
         _group_spec("connectors", "Connectors", connector_children(fab.cuts, fab.params.connector)
-                    + shell_snap_children(fab), f"{prefix}_k"),
+                    + shell_snap_children(dec, fab.shell_snaps, *_shells_and_pieces(fab)), f"{prefix}_k"),
         _group_spec("builds", "Builds", build_children(fab.packing, fab.parts, found, fab.params.build_volume,
                                                        first_x, mm(obj.BuildOffset), prefix), f"{prefix}_b"),
     ]

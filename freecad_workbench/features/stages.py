@@ -41,8 +41,8 @@ import FreeCAD
 from freecad_workbench.features.base import HIDDEN, READ_ONLY, PropertySpec, proxy_of
 from freecad_workbench.features.decomposition import CachedStage, StageProgress, file_digest, mm, sync_children
 from freecad_workbench.features.fabrication import (
-    CUT_MODES, _rename, build_children, connector_children, cut_choice, cut_plane_children,
-    part_children, report_of, set_build_results,
+    CUT_MODES, _rename, build_children, connector_children, cut_choice, cut_plane_children, part_children,
+    report_of, set_build_results, shell_snap_children,
 )
 
 _HASH_VERSION = 1
@@ -255,7 +255,9 @@ class Connectors(Stage):
 
     def publish(self, obj, connected, params) -> None:
         names = [p.name for p in connected.pieces]
-        sync_children(obj, connector_children(connected.cuts, params.connector, names), obj.Name)
+        snaps = shell_snap_children(connected.decomposition, connected.shell_snaps, connected.shells or [],
+                                    connected.pieces)
+        sync_children(obj, connector_children(connected.cuts, params.connector, names) + snaps, obj.Name)
         obj.CutCount = sum(1 for rec in connected.cuts if rec.plane.enabled)
         obj.ConnectorsJoined = sum(1 for rec in connected.cuts if rec.connector == "joined")
         obj.Report = json.dumps({"cuts": _cuts_report(connected.cuts)}, default=float)
