@@ -171,6 +171,32 @@ def _joined_across(planes: list[CutPlane], sides: list) -> np.ndarray:
     return np.array([p.enabled and (s is None or s[0] < 0 or s[0] == s[1]) for p, s in zip(planes, sides)], dtype=bool)
 
 
+def _loop_around(arms: list, separated: np.ndarray, k: int) -> int | None:
+    """Arm ``k`` lies on a loop of arms that no cut separates: 0 if it joins a junction to itself,
+    else the fewest other such arms that join its two junctions; None if none do (or it has an
+    open end). separated : (arms,) bool, the arms whose cut parted them."""
+    a, b = arms[k].ends
+    if a < 0 or b < 0:
+        return None
+    if a == b:
+        return 0
+    whole = [arm.ends for i, arm in enumerate(arms) if i != k and not separated[i] and min(arm.ends) >= 0]
+    neighbours: dict[int, list[int]] = {}
+    for u, v in whole:
+        neighbours.setdefault(u, []).append(v)
+        neighbours.setdefault(v, []).append(u)
+    depth, frontier = {a: 0}, [a]
+    while frontier:                                    # breadth first, from one end to the other
+        nxt = []
+        for u in frontier:
+            for v in neighbours.get(u, []):
+                if v not in depth:
+                    depth[v] = depth[u] + 1
+                    nxt.append(v)
+        frontier = nxt
+    return depth.get(b)
+
+
 def _widen_cuts(pieces: list[Part], mans: list, joined: list[int], planes: list[CutPlane], half_width: float,
                 depth: float) -> tuple[list[Part], list]:
     """The pieces with those numbered ``joined`` cut again at ``planes`` (the cuts that left them
@@ -221,8 +247,9 @@ def cut_skeleton(dec: Decomposition, params: FabricateParams) -> CutSkeleton:
         if params.cuts != "fit" or not (newly & ~failed).any():
             break
         failed |= newly
+    separated = np.array([p.enabled and not bad for p, bad in zip(enabled, _joined_across(enabled, sides))])
     records = []
-    for p, arm, ok, side, wide in zip(enabled, arms, cuttable, sides, widened):
+    for k, (p, arm, ok, side, wide) in enumerate(zip(enabled, arms, cuttable, sides, widened)):
         rec = CutRecord(p, slab=((WIDEN * half_width, CUT_GAP + WIDEN_GAP) if wide else (half_width, CUT_GAP))
                         if p.enabled else None)
         if not ok:
@@ -234,10 +261,12 @@ def cut_skeleton(dec: Decomposition, params: FabricateParams) -> CutSkeleton:
             rec.connector = "not cut: " + ("switched off by hand (cuts file or adjustment)" if by_hand
                                            else "not needed to fit the build volume")
         elif side is None or side[0] < 0 or side[1] < 0 or side[0] == side[1]:
-            rec.connector = ("the cut did not separate two parts here: the arm loops back to its own junction, "
-                             "and one cut cannot part a loop" if arm.ends[0] == arm.ends[1] >= 0 else
-                             "the cut did not separate two parts here: its two sides stay joined (through other "
-                             "arms, or the arm is too wide or too curved for the slab)")
+            around = _loop_around(arms, separated, k)
+            rec.connector = "the cut did not separate two parts here: " + (
+                "the arm loops back to its own junction, and one cut cannot part a loop" if around == 0 else
+                f"its two junctions stay joined through {around} other arm(s) left whole (uncut, or cut without "
+                "parting them), so one cut cannot part them" if around else
+                "the slab did not cut through the arm (too wide or too curved for it there)")
         else:
             rec.parts = side
         records.append(rec)

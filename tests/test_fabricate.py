@@ -63,6 +63,23 @@ def test_every_cut_has_its_connector_or_a_reason(fab):
     assert all(c.slab in ((first, CUT_GAP), (WIDEN * first, CUT_GAP + WIDEN_GAP)) for c in enabled)
 
 
+def test_a_cut_on_a_loop_of_whole_arms_says_so():
+    """A cut that leaves its arm joined is a loop (its junctions joined through other whole arms:
+    no cut there can part them) or a cut that failed; the report tells which."""
+    from types import SimpleNamespace
+
+    from core.fabricate import _loop_around
+
+    arms = [SimpleNamespace(ends=e) for e in [(0, 1), (1, 2), (2, 0), (2, 3), (3, 3), (3, -1)]]
+    separated = np.zeros(len(arms), dtype=bool)
+    assert _loop_around(arms, separated, 0) == 2          # 0-1, closed by 1-2 and 2-0
+    assert _loop_around(arms, separated, 3) is None       # 2-3 is the only way between them
+    assert _loop_around(arms, separated, 4) == 0          # back to its own junction
+    assert _loop_around(arms, separated, 5) is None       # an open end
+    separated[1] = True
+    assert _loop_around(arms, separated, 0) is None       # the loop is parted at 1-2
+
+
 def test_labels_are_unique_and_neighbours_match(fab):
     assert len(set(fab.labels)) == len(fab.labels)
     shells = [lab for lab, k in zip(fab.labels, fab.kinds) if k == "shell"]
