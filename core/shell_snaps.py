@@ -49,12 +49,14 @@ NUB_WIDTH = 2.0  # mm along the rim
 CATCH = 0.5  # mm: the nub's flat at full reach, below the catch
 RAMP_START = 0.1  # mm: the ramp starts this far inside the wall's face
 END_MARGIN = 0.5  # mm of straight rim kept beyond each end of the snap
-STRAIGHT = 0.15  # mm: the rim's largest distance from the snap's line over its length
+STRAIGHT = 0.25  # mm: the rim's largest distance from the snap's line over its length (the checks on the
+# parts then say whether the beam is whole; 0.15 left 13 of the bunny's 90 shells at 300 mm with one snap)
 SNAPS_PER_SHELL = 3
 TRIES = 6  # candidate sites tried per share of the rim, at least a snap's length apart
 IN_MATERIAL = 0.97  # share of a check region that must be part material
 MAX_GAP = 2.0  # mm: the widest gap from the rim to the wall that a snap bridges
-GAP_STEP = 0.02  # mm: snaps are sized for the measured gap rounded up to this
+GAP_STEP = 0.05  # mm: snaps are sized for the measured gap rounded up to this (their reach into the wall
+# is then the undercut plus at most this; the ramp starts RAMP_START inside the wall face, more than this)
 _EXTRA = 0.5  # cutters reach past the faces they open
 
 
@@ -228,6 +230,7 @@ def hold_shells(shells: list, pieces: list, dec, per_shell: int = SNAPS_PER_SHEL
     piece_mans = [p.manifold() for p in pieces]
     boxes = [np.array(m.bounding_box()).reshape(2, 3) for m in piece_mans]
     snaps: list[ShellSnap] = []
+    pockets: list[tuple[int, object, np.ndarray]] = []   # (piece, pocket Manifold, its box) of the snaps built
     notes: dict[int, str] = {}
     out_shells = []
     for shell in shells:
@@ -255,11 +258,12 @@ def hold_shells(shells: list, pieces: list, dec, per_shell: int = SNAPS_PER_SHEL
                     reasons.add(f"no wall within {MAX_GAP:g} mm of the rim")
                     continue
                 solids = snap_solids(dp.shell, gap, dp.clearance)
-                why = _fits(frame, shell_man, piece_mans, boxes, solids)
+                why = _fits(frame, shell_man, piece_mans, boxes, solids, pockets)
                 if isinstance(why, str):
                     reasons.add(why)
                     continue
-                piece_mans[why] = piece_mans[why] - _placed(solids.cut_skeleton, frame)
+                pocket = _placed(solids.cut_skeleton, frame)
+                pockets.append((why, pocket, np.array(pocket.bounding_box()).reshape(2, 3)))
                 snaps.append(ShellSnap(shell.cell, frame, why, gap))
                 built.append((share, frame, solids))
                 break
@@ -273,7 +277,10 @@ def hold_shells(shells: list, pieces: list, dec, per_shell: int = SNAPS_PER_SHEL
                                              m3d.OpType.Subtract)
             shell = _from_manifold(shell, man)
         out_shells.append(shell)
-    out_pieces = [p if m is p.manifold() else _from_manifold(p, m) for p, m in zip(pieces, piece_mans)]
+    out_pieces = list(pieces)
+    for i in sorted({i for i, _, _ in pockets}):     # each piece's pockets cut in one boolean
+        man = m3d.Manifold.batch_boolean([piece_mans[i]] + [m for j, m, _ in pockets if j == i], m3d.OpType.Subtract)
+        out_pieces[i] = _from_manifold(pieces[i], man)
     return out_shells, out_pieces, snaps, notes
 
 
@@ -295,8 +302,10 @@ def _wall_gap(probe, piece_mans: list, boxes: list) -> float:
     return math.ceil(gap / GAP_STEP - 1e-9) * GAP_STEP if gap <= MAX_GAP else math.inf
 
 
-def _fits(frame: np.ndarray, shell_man, piece_mans: list, boxes: list, solids: SnapSolids) -> int | str:
-    """The index of the skeleton piece that holds a snap at ``frame``, or why none does."""
+def _fits(frame: np.ndarray, shell_man, piece_mans: list, boxes: list, solids: SnapSolids,
+          pockets: list) -> int | str:
+    """The index of the skeleton piece that holds a snap at ``frame``, or why none does. pockets :
+    (piece, Manifold, (2, 3) box) of the snaps built so far (their pockets are not cut yet)."""
     if _share_inside(_placed(solids.beam, frame), shell_man) < IN_MATERIAL:
         return "the rim is not straight enough or the shell too thin for the beam"
     wall = _placed(solids.wall, frame)
@@ -305,7 +314,10 @@ def _fits(frame: np.ndarray, shell_man, piece_mans: list, boxes: list, solids: S
     shares = {i: _share_inside(wall, piece_mans[i]) for i in near}
     best = max(shares, key=shares.get, default=None)
     if best is None or shares[best] < IN_MATERIAL:
-        return "no wall around the pocket (a cut, a pocket beside it or a thin skeleton there)"
+        return "no wall around the pocket (a cut or a thin skeleton there)"
+    if any(np.all(b[0] <= hi) and np.all(lo <= b[1]) and (wall ^ pocket).volume() > VOLUME_TOL
+           for _, pocket, b in pockets):
+        return "a neighbour's pocket takes the wall there"
     nub = _placed(solids.add_shell, frame) - _placed(solids.cut_skeleton, frame)
     if any((nub ^ piece_mans[i]).volume() > VOLUME_TOL for i in near):
         return "the nub would run into the skeleton"
