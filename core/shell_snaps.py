@@ -8,7 +8,7 @@ Each snap is built in a local *rim frame* (mm):
 - +y = z cross x : across the rim, out of the shell towards the skeleton's wall.
 
 The shell fills y <= 0 and -T <= z <= 0 (T its thickness); the wall's face stands at y = gap
-(the side clearance) and reaches down to the skeleton's depth. The snap:
+(measured at each site, ``_wall_gap``) and reaches down to the skeleton's depth. The snap:
 
 - the *beam* is the shell's own rim, x in [0, L], y in [-BEAM, 0]: an L-shaped slot through the
   shell (``SLOT`` wide, along the beam's inner side and across its free end) frees it, so it
@@ -23,11 +23,13 @@ The shell fills y <= 0 and -T <= z <= 0 (T its thickness); the wall's face stand
 
 So the skeleton must reach ``needed_depth`` below the outer surface (``DecomposeParams.depth``
 gives the mould variant that much). Sites are straight runs of the rim (within STRAIGHT mm of a
-line over the snap's length), SNAPS_PER_SHELL of them spread along the rim; each is checked on
-the real parts before it is built: the beam lies in the shell, the pocket with its walls in one
-skeleton piece (not across a cut, not through the surface or into a neighbour's pocket), and
-the nub clear of the skeleton outside its pocket. The solids are cadquery solids (cached per
-size) moved into place; shells and pieces are joined with manifold3d.
+line over the snap's length), SNAPS_PER_SHELL of them spread along the rim (one per share of
+it first, then anywhere away from those built; a failed site rules out its neighbourhood). Each
+is checked on the real parts before it is built: the beam lies in the shell, the pocket with
+its walls in one skeleton piece (not across a cut, not through the surface or into a
+neighbour's pocket), and the nub clear of the skeleton outside its pocket. The solids are
+cadquery solids (cached per size) moved into place; shells and pieces are joined with
+manifold3d.
 """
 
 from __future__ import annotations
