@@ -39,7 +39,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--mould", action="store_true", help="the mould variant (no steps; shells held by side snaps)")
     ap.add_argument("--bound-sample", type=int, default=0,
                     help="measure the spacing bound on this many parts of each kind (bench_packing.spacing_bound)")
-    ap.add_argument("--write", action="store_true", help=f"replace '{SECTION}' in BENCHMARKS.md")
+    ap.add_argument("--write", action="store_true",
+                    help=f"replace '{SECTION}' (with --mould: '{MOULD_SECTION}') in BENCHMARKS.md")
     args = ap.parse_args(argv)
     log = lambda msg: print(msg, file=sys.stderr, flush=True)  # noqa: E731
     backend = get_backend(args.backend)
