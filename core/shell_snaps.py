@@ -40,8 +40,8 @@ from functools import lru_cache
 
 import numpy as np
 
-from .connectors import (LEAD_IN_DEG, MIN_WALL, PERMISSIBLE_STRAIN, TriMesh, VOLUME_TOL, _arrays, _box, _fuse, _manifold,
-                         brep_texts, cantilever_length, tessellate_shape)
+from .connectors import (LEAD_IN_DEG, MIN_WALL, PERMISSIBLE_STRAIN, VOLUME_TOL, TriMesh, _arrays, _box, _fuse,
+                         _manifold, _move, brep_texts, cantilever_length, tessellate_shape)
 from .errors import TesseraError
 
 BEAM = 1.0  # mm: the beam's thickness across the rim (as the cut snaps' beams: >= 1 mm)
@@ -211,7 +211,16 @@ def rim_sites(layout, cell: int, run: float) -> list[tuple[float, float, np.ndar
 # -- building ------------------------------------------------------------------------------------
 
 def _placed(mesh: TriMesh, frame: np.ndarray):
-    return _manifold(mesh.vertices @ frame[:3, :3].T + frame[:3, 3], mesh.faces)
+    return _manifold(*_move(mesh, frame))
+
+
+def _near(boxes: list, lo: np.ndarray, hi: np.ndarray, margin: float = 0.0) -> list[int]:
+    """Indices of the (2, 3) boxes that come within ``margin`` mm of the box lo..hi."""
+    return [i for i, b in enumerate(boxes) if np.all(b[0] <= hi + margin) and np.all(lo - margin <= b[1])]
+
+
+def _box_of(man) -> np.ndarray:
+    return np.array(man.bounding_box()).reshape(2, 3)
 
 
 def _share_inside(region, solid) -> float:
@@ -230,7 +239,7 @@ def hold_shells(shells: list, pieces: list, dec, per_shell: int = SNAPS_PER_SHEL
     d = dimensions(dp.shell, dec.shell_offset, dp.clearance)
     probe = _probe(d)
     piece_mans = [p.manifold() for p in pieces]
-    boxes = [np.array(m.bounding_box()).reshape(2, 3) for m in piece_mans]
+    boxes = [_box_of(m) for m in piece_mans]
     snaps: list[ShellSnap] = []
     pockets: list[tuple[int, object, np.ndarray]] = []   # (piece, pocket Manifold, its box) of the snaps built
     notes: dict[int, str] = {}
@@ -264,9 +273,9 @@ def hold_shells(shells: list, pieces: list, dec, per_shell: int = SNAPS_PER_SHEL
                 if isinstance(why, str):
                     reasons.add(why)
                     continue
-                pocket = _placed(solids.cut_skeleton, frame)
-                pockets.append((why, pocket, np.array(pocket.bounding_box()).reshape(2, 3)))
-                snaps.append(ShellSnap(shell.cell, frame, why, gap))
+                piece, pocket = why
+                pockets.append((piece, pocket, _box_of(pocket)))
+                snaps.append(ShellSnap(shell.cell, frame, piece, gap))
                 built.append((share, frame, solids))
                 break
         if len(built) < per_shell:
@@ -298,32 +307,33 @@ def _probe(d: dict) -> TriMesh:
 def _wall_gap(probe, piece_mans: list, boxes: list) -> float:
     """The smallest distance (mm) from the placed probe to the skeleton pieces near it, rounded
     up to GAP_STEP (the snaps are sized per step); inf beyond MAX_GAP."""
-    lo, hi = np.array(probe.bounding_box()).reshape(2, 3)
-    near = [i for i, b in enumerate(boxes) if np.all(b[0] <= hi + MAX_GAP) and np.all(lo - MAX_GAP <= b[1])]
-    gap = min((probe.min_gap(piece_mans[i], MAX_GAP + 1.0) for i in near), default=math.inf)
+    gap = min((probe.min_gap(piece_mans[i], MAX_GAP + 1.0) for i in _near(boxes, *_box_of(probe), MAX_GAP)),
+              default=math.inf)
     return math.ceil(gap / GAP_STEP - 1e-9) * GAP_STEP if gap <= MAX_GAP else math.inf
 
 
 def _fits(frame: np.ndarray, shell_man, piece_mans: list, boxes: list, solids: SnapSolids,
-          pockets: list) -> int | str:
-    """The index of the skeleton piece that holds a snap at ``frame``, or why none does. pockets :
-    (piece, Manifold, (2, 3) box) of the snaps built so far (their pockets are not cut yet)."""
+          pockets: list) -> tuple[int, object] | str:
+    """(index of the skeleton piece that holds a snap at ``frame``, its placed pocket), or why no
+    piece does. pockets : (piece, Manifold, (2, 3) box) of the snaps built so far (their pockets
+    are not cut yet)."""
     if _share_inside(_placed(solids.beam, frame), shell_man) < IN_MATERIAL:
         return "the rim is not straight enough or the shell too thin for the beam"
     wall = _placed(solids.wall, frame)
-    lo, hi = np.array(wall.bounding_box()).reshape(2, 3)
-    near = [i for i, b in enumerate(boxes) if np.all(b[0] <= hi) and np.all(lo <= b[1])]
+    wall_box = _box_of(wall)
+    near = _near(boxes, *wall_box)
     shares = {i: _share_inside(wall, piece_mans[i]) for i in near}
     best = max(shares, key=shares.get, default=None)
     if best is None or shares[best] < IN_MATERIAL:
         return "no wall around the pocket (a cut or a thin skeleton there)"
-    if any(np.all(b[0] <= hi) and np.all(lo <= b[1]) and (wall ^ pocket).volume() > VOLUME_TOL
-           for _, pocket, b in pockets):
+    others = [m for _, m, _ in pockets]
+    if any((wall ^ others[i]).volume() > VOLUME_TOL for i in _near([b for _, _, b in pockets], *wall_box)):
         return "a neighbour's pocket takes the wall there"
-    nub = _placed(solids.add_shell, frame) - _placed(solids.cut_skeleton, frame)
+    pocket = _placed(solids.cut_skeleton, frame)
+    nub = _placed(solids.add_shell, frame) - pocket
     if any((nub ^ piece_mans[i]).volume() > VOLUME_TOL for i in near):
         return "the nub would run into the skeleton"
-    return best
+    return best, pocket
 
 
 def _from_manifold(part, man):
@@ -334,7 +344,5 @@ def _from_manifold(part, man):
 
     if man.status() != m3d.Error.NoError or man.is_empty():
         raise TesseraError(f"{part.name} with its shell snaps is not a closed solid ({man.status()})")
-    mesh = man.to_mesh64()
-    v = np.array(mesh.vert_properties[:, :3], dtype=np.float64)
-    f = np.array(mesh.tri_verts, dtype=np.int64)
+    v, f = _arrays(man)
     return stl_safe(replace(part, vertices=v, faces=f, volume=float(man.volume())))
