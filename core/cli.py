@@ -49,6 +49,9 @@ def _add_tessellation_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--backend", choices=BACKENDS, default="auto", help="compute backend (default auto)")
     p.add_argument("--units", default="mm", help="units of the input file: mm, cm, m or in (default mm)")
     p.add_argument("--size", type=float, help="scale the model so its largest extent is this many mm")
+    p.add_argument("--repair", choices=("auto", "off"), default="auto",
+                   help="auto (default): repair non-manifold edges and vertices and drop tiny pieces, listed in the "
+                        "report; off: refuse such meshes")
 
 
 def _add_decompose_options(p: argparse.ArgumentParser) -> None:
@@ -62,6 +65,9 @@ def _add_decompose_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--inlay", type=float, default=d.inlay, help=f"how much further each step reaches, mm (default {d.inlay:g})")
     p.add_argument("--clearance", type=float, default=d.clearance,
                    help=f"gap between shell and skeleton, mm (default {d.clearance:g}, MJF PA12)")
+    p.add_argument("--strict", action="store_true",
+                   help="refuse the whole model where one place lacks room, instead of adapting the design there "
+                        "(narrower border, merged cells, thinner shell; listed in report.json's adaptations)")
     p.add_argument("--mould", action="store_true", help="mould variant: no steps; fabricate holds the shells by snaps on their sides (the skeleton is then at least 3.34 mm deep)")
 
 
@@ -129,27 +135,22 @@ def _parser() -> argparse.ArgumentParser:
     i = sub.add_parser("info", help="validate a mesh and print its report")
     i.add_argument("mesh")
     i.add_argument("--units", default="mm")
+    i.add_argument("--repair", choices=("auto", "off"), default="auto")
 
     sub.add_parser("devices", help="list OpenCL devices and the backend 'auto' picks")
     return ap
 
 
-def _load(path: str, units: str = "mm", size: float | None = None):
-    from .mesh import from_arrays, load_mesh
+def _load(path: str, units: str = "mm", size: float | None = None, repair: str = "auto"):
+    from .mesh import from_arrays, load_mesh, rescale
     from .models import default_model
 
     if path == "default":
         v, f = default_model()
         mesh = from_arrays(v, f, source="default model")
     else:
-        mesh = load_mesh(path, units=units)
-    if size is None:
-        return mesh
-    if not (np.isfinite(size) and size > 0):
-        raise TesseraError(f"--size must be > 0 mm, got {size}")
-    v = mesh.vertices
-    lo = v.min(axis=0)
-    return from_arrays((v - lo) * (size / float(np.ptp(v, axis=0).max())), mesh.faces, source=f"{path} at {size:g} mm")
+        mesh = load_mesh(path, units=units, repair=repair)
+    return mesh if size is None else rescale(mesh, size)
 
 
 def _write_outputs(tess, output: str, png: str | None) -> None:
@@ -193,7 +194,7 @@ def _check_writable(*paths: str | None) -> None:
 
 def cmd_tessellate(args) -> int:
     _check_writable(args.output, args.png, args.save)
-    mesh = _load(args.mesh, args.units, args.size)
+    mesh = _load(args.mesh, args.units, args.size, args.repair)
     for w in mesh.report.warnings:
         log.info("mesh: %s", w)
     tess = _tessellate(args, mesh, not args.quiet)
@@ -243,16 +244,32 @@ def cmd_edit(args) -> int:
 
 
 def _source_tessellation(args, progress: bool):
-    """A tessellation from a mesh (grown now) or from a .tess file (as edited)."""
+    """A tessellation from a mesh (grown now) or from a .tess file (as edited), and the mesh's
+    intake report (None for a .tess file)."""
     if str(args.mesh).endswith(".tess"):
         from .fields import get_backend
         from .tessfile import load_tess
 
-        return load_tess(args.mesh, get_backend(args.backend)).to_tessellation()
-    mesh = _load(args.mesh, args.units, args.size)
+        return load_tess(args.mesh, get_backend(args.backend)).to_tessellation(), None
+    mesh = _load(args.mesh, args.units, args.size, args.repair)
     for w in mesh.report.warnings:
         log.info("mesh: %s", w)
-    return _tessellate(args, mesh, progress)
+    return _tessellate(args, mesh, progress), mesh.report.to_dict()
+
+
+def _decompose_cli(args, params):
+    """Tessellate (or load) and decompose as the command line asks; says what was adapted."""
+    from .adapt import summary_line
+    from .decompose import decompose
+    from .fields import get_backend
+
+    tess, mesh_report = _source_tessellation(args, not args.quiet)
+    dec = decompose(tess, params, get_backend(args.backend), progress=_StageProgress(not args.quiet, "decompose"),
+                    strict=args.strict)
+    dec.mesh_report = mesh_report
+    if dec.adaptations:
+        log.warning("%s", summary_line(dec.adaptations, tess.n_cells))
+    return dec
 
 
 def _decompose_params(args):
@@ -274,16 +291,13 @@ class _StageProgress:
 
 
 def cmd_decompose(args) -> int:
-    from .decompose import decompose
-    from .fields import get_backend
     from .partfiles import write_decomposition
 
     out = Path(args.output)
     if out.exists() and not out.is_dir():
         raise TesseraError(f"{out}: exists and is not a folder; give a folder for the parts")
     params = _decompose_params(args)  # parameters are checked before any work
-    tess = _source_tessellation(args, not args.quiet)
-    dec = decompose(tess, params, get_backend(args.backend), progress=_StageProgress(not args.quiet, "decompose"))
+    dec = _decompose_cli(args, params)
     report = write_decomposition(dec, out, png=args.png)
     for warning in report["warnings"]:
         log.warning("%s", warning)
@@ -322,10 +336,8 @@ def cmd_decompose(args) -> int:
 
 
 def cmd_fabricate(args) -> int:
-    from .decompose import decompose
     from .fabfiles import write_fabrication
     from .fabricate import FabricateParams, fabricate
-    from .fields import get_backend
 
     out = Path(args.output)
     if out.exists() and not out.is_dir():
@@ -335,9 +347,8 @@ def cmd_fabricate(args) -> int:
                               spacing=args.spacing, labels=not args.no_labels, label_height=args.label_height)
     if fparams.cuts not in ("all", "fit") and not Path(fparams.cuts).is_file():
         raise TesseraError(f"--cuts {fparams.cuts}: not 'all', 'fit' or an existing cuts file")
-    tess = _source_tessellation(args, not args.quiet)
     progress = _StageProgress(not args.quiet, "fabricate")
-    dec = decompose(tess, params, get_backend(args.backend), progress=_StageProgress(not args.quiet, "decompose"))
+    dec = _decompose_cli(args, params)
     fab = fabricate(dec, fparams, progress=progress)
     report = write_fabrication(fab, out)
     if args.json:
@@ -399,7 +410,7 @@ def cmd_demo(args) -> int:
 
 
 def cmd_info(args) -> int:
-    mesh = _load(args.mesh, args.units)
+    mesh = _load(args.mesh, args.units, repair=args.repair)
     print(json.dumps(mesh.report.to_dict(), indent=1))
     return 0
 

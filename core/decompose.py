@@ -13,13 +13,14 @@ from typing import Callable
 
 import numpy as np
 
-from .errors import ParameterError, TesseraError
+from .adapt import Adaptation, adapt_until_it_fits
+from .errors import Misfit, ParameterError, TesseraError
 from .distance import measuring_on
 from .clearance import (TARGET_SLACK, BelowGaps, LocalMargin, cut_shells_with_clearance, gaps_below_shells,
                         starting_miter, wall_gaps)
 from .inlay import InlayLayout, SurfaceOffsets, inlay_layout
 from .parts import DecomposeParams, Part, shell_parts, skeleton_part, step_retreat, steps_misfit, stl_safe
-from .reversal import Retraction, border_distance, cell_depth, retract
+from .reversal import MIN_REACHED, Retraction, border_distance, cell_depth, retract
 from .solids import check_solid, slab_between
 from .tessellation import Tessellation
 
@@ -31,6 +32,7 @@ GAP_TOLERANCE = 0.01  # mm below the clearance that a measured gap may stay befo
 FINAL_ROUNDS = 2  # rounds of moving the shells' edge after measuring it against the finished skeleton (while short)
 FINAL_GAIN = 1.5  # times the shortfall that such a round moves the edge (2 overshot at the bunny's ear: 0.38, then 0.37 mm)
 KEEP_UNDER_STEP = 0.5  # share of a step's rise the skeleton keeps under the step below a shell, where room is short
+SHORTEST_BORDER = 1.2  # mm: adapting, a border that stops short is kept down to this width (narrower: the cell merges)
 FLOOR_SHARE = 0.5  # a finished side gap below this share of the clearance is refused; above, reported
 
 
@@ -59,6 +61,9 @@ class Decomposition:
     exact_gap: float = float("inf")  # mm, manifold3d's min gap between shells and skeleton (up to the clearance)
     inlays: np.ndarray | None = None  # (cells,) mm, each cell's step inlay (narrower in small cells)
     floored: np.ndarray | None = None  # (cells,) bool: the deepest step closes the cell (too small for an opening)
+    adaptations: list[Adaptation] = field(default_factory=list)  # local changes of the design (core.adapt)
+    source_cells: list[int] | None = None  # each cell's index in the tessellation given (differs after merges)
+    mesh_report: dict | None = None  # what intake found and repaired (core.mesh.MeshReport.to_dict()), when known
 
     @property
     def parts(self) -> list[Part]:
@@ -109,6 +114,10 @@ class Decomposition:
             "narrow_steps_mm": {str(c): float(w) for c, w in enumerate(self.inlays if self.inlays is not None else [])
                                 if w < self.params.inlay - 1e-9},
             "floored_cells": [] if self.floored is None else [int(c) for c in np.flatnonzero(self.floored)],
+            "mesh": self.mesh_report,
+            "adaptations": [a.to_dict() for a in self.adaptations],
+            "adapted_cells": sorted({c for a in self.adaptations for c in a.cells}),
+            "source_cells": list(range(self.tessellation.n_cells)) if self.source_cells is None else self.source_cells,
             "warnings": params_warnings(self.params),
             "parts": [part_entry(p) for p in self.parts],
             "timings_s": dict(self.timings),
@@ -153,23 +162,42 @@ def check_room(tess: Tessellation, params: DecomposeParams, per_cell_border: dic
         if not float(w) > 0:
             raise ParameterError(f"border of cell {c} must be > 0 mm, got {w}")
         widths[int(c)] = float(w)
-    depth = cell_depth(tess, border_distance(tess))
-    narrowest = params.offsets()[0] + MIN_UNDER_SHELL if params.n_steps else 0.0
-    reach = max(narrowest * max(params.n_steps - 1, 0), params.clearance)   # the steps above a floor
+    depth, reach = room_in_cells(tess, params)
     need = widths / 2 + reach + MIN_OPENING
     short = np.flatnonzero(depth < need)
     if len(short):
         c = int(short[np.argmin(depth[short] - need[short])])
-        raise ParameterError(
+        raise Misfit(
             f"cell {c} is too small for these parameters: its centre is {depth[c]:.2f} mm from its border, but half "
             f"the border ({widths[c] / 2:g} mm) and the skeleton's steps under the shell (at least {reach + MIN_OPENING:.2f} "
             f"mm: {params.n_steps} steps, each reaching {MIN_UNDER_SHELL:g} mm under the shell's edge, the last a "
-            f"{MIN_OPENING:g} mm floor) need {need[c]:.2f} mm; use fewer cells, a narrower --border or fewer --steps")
+            f"{MIN_OPENING:g} mm floor) need {need[c]:.2f} mm; use fewer cells, a narrower --border or fewer --steps"
+            f"{size_hint(tess)}", "cell_too_small", [c], tess.context.vertices[tess.seeds[c]], depth[c])
+
+
+def size_hint(tess: Tessellation) -> str:
+    """'; or scale the model up ...' when the model is small for the profile (under 100 mm)."""
+    extent = float(np.ptp(tess.context.input_vertices, axis=0).max())
+    return f"; or print the model larger (--size MM: it is {extent:.3g} mm across)" if extent < 100 else ""
+
+
+def room_in_cells(tess: Tessellation, params: DecomposeParams) -> tuple[np.ndarray, float]:
+    """(cells,) mm from each cell's border to its centre, and the mm the skeleton's steps need
+    under a shell (with the MIN_OPENING floor, half the border must fit in what is left)."""
+    depth = cell_depth(tess, border_distance(tess))
+    narrowest = params.offsets()[0] + MIN_UNDER_SHELL if params.n_steps else 0.0
+    return depth, max(narrowest * max(params.n_steps - 1, 0), params.clearance)
 
 
 def decompose(tess: Tessellation, params: DecomposeParams | None = None, backend=None,
-              per_cell_border: dict[int, float] | None = None, progress: Progress | None = None) -> Decomposition:
-    """Decompose a tessellation (mm) into a skeleton and shells; see the module docstring."""
+              per_cell_border: dict[int, float] | None = None, progress: Progress | None = None,
+              strict: bool = False) -> Decomposition:
+    """Decompose a tessellation (mm) into a skeleton and shells; see the module docstring.
+
+    strict : refuse the whole model where one place lacks room (a ``Misfit``); by default the
+        design adapts there (``core.adapt``: narrower borders, merged cells, thinner shells) and
+        each change is listed in ``Decomposition.adaptations``. With merges, the decomposition's
+        ``tessellation`` has fewer cells than ``tess``; ``source_cells`` maps them back."""
     params = params or DecomposeParams()
     say = progress or (lambda fraction, message: None)
     if backend is None:
@@ -177,11 +205,45 @@ def decompose(tess: Tessellation, params: DecomposeParams | None = None, backend
 
         backend = get_backend("auto")
     with measuring_on(backend):
-        return _decompose_measured(tess, params, backend, per_cell_border, say)
+        if strict:
+            return _decompose_measured(tess, params, backend, per_cell_border, say)
+        thinned: list[dict] = []
+        used: dict[int, float] = {}   # the borders of the last attempt (by cell index)
+
+        def attempt(current: Tessellation, borders: dict[int, float]) -> Decomposition:
+            thinned.clear()
+            used.clear()
+            used.update(borders)
+            return _decompose_measured(current, params, backend, borders, say, thinned)
+
+        def room(current: Tessellation) -> np.ndarray:
+            depth, reach = room_in_cells(current, params)
+            return 2 * (depth - reach - MIN_OPENING)
+
+        dec, adaptations, ids = adapt_until_it_fits(tess, params.border, attempt, backend, room, per_cell_border,
+                                                    say=lambda message: say(0.0, f"adapting: {message}"))
+        for t in thinned:
+            adaptations.append(Adaptation("shell_thinned", (ids[t["cell"]],), tuple(t["where_mm"]),
+                                          f"cell {ids[t['cell']]}'s shell thinned to {t['thickness_mm']:.2f} mm at "
+                                          f"{t['vertices']} vertices (the gap under it grows by as much)",
+                                          params.shell - t["thickness_mm"],
+                                          f"the surface leaves less room than {params.shell:g} mm there"))
+        wanted = np.full(dec.tessellation.n_cells, params.border)
+        for c, w in used.items():
+            wanted[c] = w
+        reached = dec.retraction.width
+        for k in np.flatnonzero(reached < MIN_REACHED * wanted - 1e-9):
+            adaptations.append(Adaptation("border_narrowed", (ids[k],), None,
+                                          f"cell {ids[k]}'s border narrowed from {wanted[k]:.2f} to {reached[k]:.2f} mm "
+                                          "where it stopped", float(wanted[k] - reached[k]),
+                                          "the border stopped retreating where the cell meets its neighbours"))
+        dec.adaptations, dec.source_cells = adaptations, ids
+        return dec
 
 
 def _decompose_measured(tess: Tessellation, params: DecomposeParams, backend,
-                        per_cell_border: dict[int, float] | None, say: Progress) -> Decomposition:
+                        per_cell_border: dict[int, float] | None, say: Progress,
+                        thinned: list[dict] | None = None) -> Decomposition:
     timings: dict[str, float] = {}
     clock = time.perf_counter()
 
@@ -194,7 +256,8 @@ def _decompose_measured(tess: Tessellation, params: DecomposeParams, backend,
     check_room(tess, params, per_cell_border)
     lap("check")
     say(0.05, "retracting the borders")
-    retraction = retract(tess, backend, params.border, per_cell_border)
+    retraction = retract(tess, backend, params.border, per_cell_border,
+                         shortest=None if thinned is None else SHORTEST_BORDER)
     lap("retraction")
     say(0.35, "cutting the inlay layout")
     steps, inlays, floored = _steps_layout(tess, retraction, params)
@@ -219,7 +282,7 @@ def _decompose_measured(tess: Tessellation, params: DecomposeParams, backend,
         margin.add(moved, FINAL_GAIN * (params.clearance - walls.gap[short]) + 2 * TARGET_SLACK)
     _refuse_short(walls, params, floor=FLOOR_SHARE * params.clearance)  # a little short: reported, not refused
     say(0.8, "building the shells")
-    shells = shell_parts(layout, params, tess.n_cells)
+    shells = shell_parts(layout, params, tess.n_cells, thinned)
     lap("shells")
     side_point = walls.points[int(np.argmin(walls.gap))] if len(walls.gap) else None
     frame = whole.manifold()
@@ -246,10 +309,11 @@ def _exact_gap(shells: list[Part], frame, params: DecomposeParams) -> float:
     if gap < FLOOR_SHARE * params.clearance:
         worst = min(shells, key=lambda p: p.manifold().min_gap(frame, search))
         lo, hi = worst.vertices.min(axis=0), worst.vertices.max(axis=0)
-        raise TesseraError(f"{worst.name} comes within {gap:.2f} mm of the skeleton (the clearance is "
+        raise Misfit(f"{worst.name} comes within {gap:.2f} mm of the skeleton (the clearance is "
                            f"{params.clearance:g} mm) somewhere in ({lo[0]:.0f}..{hi[0]:.0f}, {lo[1]:.0f}..{hi[1]:.0f}, "
                            f"{lo[2]:.0f}..{hi[2]:.0f}) mm, where the surface bends too sharply for the offsets; "
-                           "smooth the model there, use fewer --steps or a thinner --shell")
+                     "smooth the model there, use fewer --steps or a thinner --shell", "touching", [worst.cell],
+                     (lo + hi) / 2, gap)
     return gap
 
 
@@ -309,10 +373,11 @@ def _steps_layout(tess: Tessellation, retraction: Retraction, params: DecomposeP
             inlays[floored] = np.minimum(params.inlay, (depth[floored] - MIN_OPENING) / (k - 1))
             c = int(np.argmin(np.where(floored, inlays, np.inf)))
             if floored[c] and inlays[c] < start + MIN_UNDER_SHELL:
-                raise ParameterError(f"cell {c} is too small for these parameters: its centre is {depth[c]:.2f} mm from "
-                                     f"the skeleton's border, too little for {k} steps, each reaching "
-                                     f"{MIN_UNDER_SHELL:g} mm under the shell's edge, the last a {MIN_OPENING:g} mm floor; "
-                                     "use fewer cells, a narrower --border or fewer --steps")
+                raise Misfit(f"cell {c} is too small for these parameters: its centre is {depth[c]:.2f} mm from "
+                             f"the skeleton's border, too little for {k} steps, each reaching "
+                             f"{MIN_UNDER_SHELL:g} mm under the shell's edge, the last a {MIN_OPENING:g} mm floor; "
+                             f"use fewer cells, a narrower --border or fewer --steps{size_hint(tess)}",
+                             "cell_too_small", [c], tess.context.vertices[tess.seeds[c]], depth[c])
         else:
             inlays[floored] = np.maximum(depth[floored], start + MIN_UNDER_SHELL)   # one step: the floor itself
         for j in range(1, k + 1):
@@ -348,10 +413,11 @@ def _layout_with_clearance(steps: InlayLayout, params: DecomposeParams, inlays: 
         over = edge - reach[layout.vertex_cell[rim]]                      # past the deepest step: nothing holds it
         if over.max() >= 0:
             v = rim[int(np.argmax(over))]
-            raise ParameterError(f"the shells' edge needs {edge[int(np.argmax(over))]:.2f} mm from the skeleton's border to "
-                                 f"keep the clearance in cell {layout.vertex_cell[v]}, as far as its steps reach "
-                                 f"({params.n_steps * inlays[layout.vertex_cell[v]]:.2f} mm): nothing would hold the shell "
-                                 "there; use a larger --inlay or fewer cells")
+            raise Misfit(f"the shells' edge needs {edge[int(np.argmax(over))]:.2f} mm from the skeleton's border to "
+                         f"keep the clearance in cell {layout.vertex_cell[v]}, as far as its steps reach "
+                         f"({params.n_steps * inlays[layout.vertex_cell[v]]:.2f} mm): nothing would hold the shell "
+                         "there; use a larger --inlay or fewer cells", "edge_beyond_steps", [layout.vertex_cell[v]],
+                         layout.vertices[v])
     return layout, widest, gap, margin
 
 
@@ -360,9 +426,9 @@ def _refuse_short(gaps, params: DecomposeParams, floor: float | None = None) -> 
     gap = min(gaps.at_surface, gaps.at_depth)
     if gap < (params.clearance - GAP_TOLERANCE if floor is None else floor):
         x, y, z = gaps.points[np.argmin(gaps.gap)]
-        raise TesseraError(f"the shells' clearance cannot be kept at ({x:.1f}, {y:.1f}, {z:.1f}) mm: {gap:.2f} mm "
-                           f"instead of {params.clearance:g} mm, where the surface bends sharply; smooth the model there "
-                           "or use a smaller --shell")
+        raise Misfit(f"the shells' clearance cannot be kept at ({x:.1f}, {y:.1f}, {z:.1f}) mm: {gap:.2f} mm "
+                     f"instead of {params.clearance:g} mm, where the surface bends sharply; smooth the model there "
+                     "or use a smaller --shell", "clearance", (), (x, y, z), gap)
 
 
 def _split_components(skeleton: Part, man) -> list[Part]:

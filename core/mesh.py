@@ -11,8 +11,12 @@ MeshLab ``MeshSet``, a FreeCAD mesh, a test); both run the same pipeline, in thi
    corners, or closer than ``1e-9`` of the bounding-box diagonal) become one.
 3. degenerate faces (a repeated vertex, or area below ``1e-12 * diagonal**2``) and duplicate
    faces (same three vertices in any order) are removed; vertices no face uses are removed.
-4. topology: non-manifold edges, non-manifold vertices and non-orientable surfaces are errors;
-   faces wound against their neighbours are flipped.
+4. topology: with ``repair="auto"`` (the default) non-manifold edges and vertices are repaired
+   and tiny stray pieces removed (``core.repair``; each change is listed in the report's
+   ``repairs``); with ``repair="off"`` they are errors. Non-orientable surfaces are errors; faces
+   wound against their neighbours are flipped.
+5. size: a model whose largest extent is under ``SMALL_MODEL`` mm or over ``LARGE_MODEL`` mm
+   gets a warning naming ``--size`` and ``--units`` (it was probably exported in other units).
 
 What happens to indices: the output keeps the input's vertex order. Merging keeps the vertex
 with the lowest input index and drops the others; removal drops vertices without renumbering
@@ -41,6 +45,7 @@ from scipy.sparse import csgraph
 from scipy.spatial import cKDTree
 
 from core.errors import MeshError, ParameterError
+from core.repair import repair_topology
 
 if TYPE_CHECKING:
     import trimesh
@@ -48,6 +53,9 @@ if TYPE_CHECKING:
 UNIT_SCALE: dict[str, float] = {"mm": 1.0, "cm": 10.0, "m": 1000.0, "in": 25.4}
 SUPPORTED_SUFFIXES = (".obj", ".stl", ".ply", ".off", ".3mf")
 DEFAULT_MAX_VERTICES = 5_000_000
+REPAIR_MODES = ("auto", "off")
+SMALL_MODEL = 10.0  # mm: a largest extent below this is probably not in mm
+LARGE_MODEL = 5000.0  # mm
 
 #: vertices closer than this fraction of the bounding-box diagonal are merged
 MERGE_TOLERANCE = 1e-9
@@ -62,6 +70,7 @@ _DECLARED_UNITS = {
     "inch": "in", "inches": "in", "in": "in",
 }
 
+_SIZE_NOTE = "the model is "  # how the size warning starts
 _MESHLAB = "MeshLab: Filters > Cleaning and Repairing > "
 
 
@@ -88,11 +97,14 @@ class MeshReport:
     scale: float
     warnings: tuple[str, ...] = ()
     flipped_faces: int = 0
+    repairs: tuple[dict, ...] = ()  # core.repair.Repair.to_dict() of each topology repair
+    extent_mm: float = 0.0  # the largest extent of the bounding box
 
     def to_dict(self) -> dict[str, Any]:
-        """Plain JSON-ready dict (``warnings`` as a list)."""
+        """Plain JSON-ready dict (``warnings`` and ``repairs`` as lists)."""
         out = dataclasses.asdict(self)
         out["warnings"] = list(self.warnings)
+        out["repairs"] = [dict(r) for r in self.repairs]
         return out
 
 
@@ -144,6 +156,22 @@ class SurfaceMesh:
                 f"faces={len(self.faces)}, fingerprint={self.fingerprint[:12]})")
 
 
+def rescale(mesh: SurfaceMesh, size: float) -> SurfaceMesh:
+    """The mesh scaled so that its largest extent is ``size`` mm, its box corner at the origin.
+
+    The report keeps what intake found and repaired (``scale`` multiplied, the size warning
+    dropped); faces and ``source_index`` are unchanged.
+    """
+    if not (isinstance(size, (int, float, np.floating)) and np.isfinite(size) and size > 0):
+        raise ParameterError(f"--size must be > 0 mm, got {size}")
+    v = mesh.vertices
+    factor = float(size) / float(np.ptp(v, axis=0).max())
+    notes = tuple(w for w in mesh.report.warnings if not w.startswith(_SIZE_NOTE))
+    report = dataclasses.replace(mesh.report, source=f"{mesh.report.source} at {size:g} mm",
+                                 scale=mesh.report.scale * factor, warnings=notes, extent_mm=float(size))
+    return SurfaceMesh((v - v.min(axis=0)) * factor, mesh.faces, report, mesh.source_index)
+
+
 def mesh_fingerprint(vertices: np.ndarray, faces: np.ndarray) -> str:
     """sha256 hex identifying a mesh: vertices as little-endian float64, then faces as int64."""
     digest = hashlib.sha256()
@@ -156,18 +184,22 @@ def load_mesh(
     path: str | os.PathLike,
     units: str = "mm",
     max_vertices: int = DEFAULT_MAX_VERTICES,
+    repair: str = "auto",
 ) -> SurfaceMesh:
     """Read a triangle mesh file (OBJ, STL, PLY, OFF, 3MF), then clean and check it.
 
     path : the file; its suffix picks the reader
     units : the unit the file's coordinates are in, one of ``UNIT_SCALE``; scaled to mm
     max_vertices : refuse meshes with more vertices than this (counted after merging)
+    repair : "auto" repairs non-manifold edges and vertices and removes tiny pieces (listed in
+        the report), "off" refuses such meshes
 
     Several objects in one file (a 3MF build, an OBJ with several materials) are joined into
     one mesh, their placements applied. Raises MeshError or ParameterError.
     """
     scale = _unit_scale(units)
     _check_max_vertices(max_vertices)
+    _check_repair(repair)
     path = Path(os.fspath(path))
     source = str(path)
     suffix = path.suffix.lower()
@@ -190,7 +222,7 @@ def load_mesh(
             f"the file declares its units as {declared!r} but units={units!r} was given; "
             f"pass units={declared!r} if the model comes out at the wrong size"
         )
-    return _build(vertices, faces, source, scale, max_vertices, tuple(notes))
+    return _build(vertices, faces, source, scale, max_vertices, tuple(notes), repair)
 
 
 def from_arrays(
@@ -199,17 +231,19 @@ def from_arrays(
     source: str = "<arrays>",
     units: str = "mm",
     max_vertices: int = DEFAULT_MAX_VERTICES,
+    repair: str = "auto",
 ) -> SurfaceMesh:
     """Clean and check a mesh given as arrays.
 
     vertices : (n, 3) float, in ``units``
     faces : (m, 3) int, indices into vertices (0-based)
     source : a name for messages and the report
-    units, max_vertices : as for :func:`load_mesh`
+    units, max_vertices, repair : as for :func:`load_mesh`
     """
     scale = _unit_scale(units)
     _check_max_vertices(max_vertices)
-    return _build(vertices, faces, source, scale, max_vertices, ())
+    _check_repair(repair)
+    return _build(vertices, faces, source, scale, max_vertices, (), repair)
 
 
 # --------------------------------------------------------------------------------------------
@@ -232,6 +266,11 @@ def _check_max_vertices(max_vertices: int) -> None:
             f"max_vertices={max_vertices!r} must be a positive integer "
             f"(default {DEFAULT_MAX_VERTICES:,})"
         )
+
+
+def _check_repair(repair: str) -> None:
+    if repair not in REPAIR_MODES:
+        raise ParameterError(f"repair={repair!r} is not a repair mode; use one of {', '.join(map(repr, REPAIR_MODES))}")
 
 
 def _read(path: Path, suffix: str) -> tuple[np.ndarray, np.ndarray, str | None]:
@@ -292,6 +331,7 @@ def _build(
     scale: float,
     max_vertices: int,
     notes: tuple[str, ...],
+    repair: str = "auto",
 ) -> SurfaceMesh:
     """Run the whole intake pipeline (see the module doc) and assemble the SurfaceMesh."""
     vertices, faces = _as_arrays(vertices_in, faces_in, source)
@@ -332,6 +372,12 @@ def _build(
             f"Collapse Decimation) or raise max_vertices."
         )
 
+    repairs: tuple = ()
+    if repair == "auto":
+        fixed = repair_topology(vertices, faces)
+        if fixed.repairs:
+            vertices, faces, source_index = fixed.vertices, fixed.faces, source_index[fixed.origin]
+            repairs = fixed.repairs
     topo = _Topology(vertices, faces, source)
     topo.check_manifold_edges()
     topo.check_manifold_vertices()
@@ -343,7 +389,12 @@ def _build(
         euler = len(vertices) - topo.n_edges + len(faces)
         genus = (2 - euler) // 2
 
-    notes = list(notes)
+    notes = list(notes) + [r.line() for r in repairs]
+    extent = float(np.ptp(vertices, axis=0).max())
+    if extent < SMALL_MODEL or extent > LARGE_MODEL:
+        notes.append(f"{_SIZE_NOTE}{extent:.4g} mm across (largest extent), {'under' if extent < SMALL_MODEL else 'over'} "
+                     f"{SMALL_MODEL if extent < SMALL_MODEL else LARGE_MODEL:g} mm: it is probably not in mm; give its "
+                     f"units (--units cm|m|in) or scale it to the size you want to print (--size MM)")
     if loops:
         notes.append(f"{loops} open boundar{'y' if loops == 1 else 'ies'} (holes), "
                      f"{boundary_edges} boundary edges: the surface is not closed")
@@ -380,6 +431,8 @@ def _build(
         scale=float(scale),
         warnings=tuple(notes),
         flipped_faces=flipped,
+        repairs=tuple(r.to_dict() for r in repairs),
+        extent_mm=extent,
     )
     return SurfaceMesh(vertices=vertices, faces=faces, report=report, source_index=source_index)
 
@@ -537,8 +590,8 @@ class _Topology:
             raise MeshError(
                 f"{self.source}: {len(bad)} non-manifold edges (shared by more than two faces); "
                 f"the first, used by {self.uses[first]} faces, runs from {self._where(a)} to "
-                f"{self._where(b)}. Repair them first (e.g. {_MESHLAB}Repair non Manifold "
-                f"Edges) and load the mesh again."
+                f"{self._where(b)}. Load it with repair on (--repair auto, the default) or repair "
+                f"them first (e.g. {_MESHLAB}Repair non Manifold Edges)."
             )
 
     def _interior_pairs(self) -> tuple[np.ndarray, np.ndarray]:
@@ -570,8 +623,8 @@ class _Topology:
             raise MeshError(
                 f"{self.source}: {len(bad)} non-manifold vertices (where separate parts of the "
                 f"surface touch at a single point); the first is at {self._where(bad[0])}, "
-                f"joining {fans[bad[0]]} separate fans of faces. Repair them first (e.g. "
-                f"{_MESHLAB}Repair non Manifold Vertices, or split them) and load the mesh again."
+                f"joining {fans[bad[0]]} separate fans of faces. Load it with repair on (--repair auto, "
+                f"the default) or repair them first (e.g. {_MESHLAB}Repair non Manifold Vertices)."
             )
 
     def orient(self) -> tuple[np.ndarray, int, np.ndarray, int]:

@@ -21,7 +21,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 
-from .errors import ParameterError, TesseraError
+from .errors import Misfit, ParameterError, TesseraError
 from .inlay import InlayLayout
 from .solids import WELD, boundary_edges, float32_coincident, reads_closed_as_stl, separate_coincident, slab_between
 
@@ -165,11 +165,28 @@ def _solid_part(name: str, vertices: np.ndarray, faces: np.ndarray, cell: int, w
 
     man = _stl_manifold(vertices, faces)
     if man.status() != m3d.Error.NoError or man.is_empty():
-        raise TesseraError(f"{what} is not a closed solid ({man.status()}); it may be deeper than the surface's "
-                           "radius of curvature there: use a thinner shell or fewer steps")
+        where = _open_place(vertices, faces)
+        at = "" if where is None else f" at ({where[0]:.1f}, {where[1]:.1f}, {where[2]:.1f}) mm"
+        raise Misfit(f"{what} is not a closed solid ({man.status()}){at}; it may be deeper than the surface's "
+                     "radius of curvature there: use a thinner shell or fewer steps", "not_closed",
+                     [cell] if cell >= 0 else [], where)
     part = Part(name, vertices, faces, cell, float(man.volume()))
     object.__setattr__(part, "_manifold", man)
     return stl_safe(part)
+
+
+def _open_place(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray | None:
+    """(3,) mm: the middle of an edge not shared by exactly two faces (float32 points merged, as
+    an STL reader would), or None when every edge is."""
+    _, index = np.unique(np.asarray(vertices, dtype=np.float32), axis=0, return_inverse=True)
+    f = index.ravel()[faces]
+    edges = np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), axis=1)
+    keys, first, uses = np.unique(edges, axis=0, return_index=True, return_counts=True)
+    bad = np.flatnonzero(uses != 2)
+    if not len(bad):
+        return None
+    face = first[bad[0]] % len(faces)
+    return np.asarray(vertices, dtype=np.float64)[faces[face]].mean(axis=0)
 
 
 def _too_curved(layout: InlayLayout, keep: np.ndarray, depth: float, what: str) -> None:
@@ -179,13 +196,23 @@ def _too_curved(layout: InlayLayout, keep: np.ndarray, depth: float, what: str) 
     worst = used[np.argmin(layout.limit[used])]
     if depth > layout.limit[worst]:
         x, y, z = layout.vertices[worst]
-        raise TesseraError(f"{what}: {depth:g} mm deep does not fit at ({x:.1f}, {y:.1f}, {z:.1f}) mm, where the "
-                           f"surface is too curved or too thin (room for {layout.limit[worst]:.2f} mm); use a thinner "
-                           "shell, a larger model or smooth the model there")
+        raise Misfit(f"{what}: {depth:g} mm deep does not fit at ({x:.1f}, {y:.1f}, {z:.1f}) mm, where the "
+                     f"surface is too curved or too thin (room for {layout.limit[worst]:.2f} mm); use a thinner "
+                     "shell, a larger model or smooth the model there", "too_curved",
+                     [int(layout.vertex_cell[worst])] if layout.vertex_cell[worst] >= 0 else [], (x, y, z),
+                     layout.limit[worst])
 
 
-def shell_parts(layout: InlayLayout, params: DecomposeParams, n_cells: int) -> list[Part]:
-    """One closed shell per cell: its patch beyond the clearance, from the surface down to the shell thickness."""
+MIN_SHELL = 0.6  # mm: the thinnest printable shell (MJF PA12 walls >= 0.6 mm) a shell thins to where it lacks room
+
+
+def shell_parts(layout: InlayLayout, params: DecomposeParams, n_cells: int,
+                thinned: list[dict] | None = None) -> list[Part]:
+    """One closed shell per cell: its patch beyond the clearance, from the surface down to the shell thickness.
+
+    thinned : None refuses a shell where the surface leaves less room than its thickness; a list
+        thins the shell there instead (to 0.95 of the room, down to MIN_SHELL mm: the gap under
+        it grows by as much) and gets one entry per thinned shell (cell, where_mm, thickness_mm)."""
     rows = np.flatnonzero(layout.beyond[:, 0])
     faces = layout.faces[rows]
     cells = layout.cell[rows]
@@ -194,18 +221,32 @@ def shell_parts(layout: InlayLayout, params: DecomposeParams, n_cells: int) -> l
     for k in range(int(piece.max()) + 1 if len(piece) else 0):
         cell = int(np.bincount(cells[piece == k]).argmax())
         if cell in owner:
-            raise TesseraError(f"cell {cell}'s shell came out in several pieces; use a narrower border or fewer cells")
+            raise Misfit(f"cell {cell}'s shell came out in several pieces; use a narrower border or fewer cells",
+                         "shell_pieces", [cell])
         owner[cell] = k
     missing = sorted(set(range(n_cells)) - set(owner))
     if missing:
-        raise TesseraError(f"cells {missing[:5]} have no shell left inside the border; use a narrower border")
+        raise Misfit(f"cells {missing[:5]} have no shell left inside the border; use a narrower border", "no_shell",
+                     missing)
     parts = []
     top, bottom = layout.displacement(0.0), layout.displacement(params.shell)
+    if thinned is not None:   # thinner where the room is short, never below MIN_SHELL (then refused below)
+        depth = np.clip(0.95 * layout.limit, MIN_SHELL, params.shell)
+        bottom = layout.directions * depth[:, None]
     for cell in range(n_cells):
         mine = piece == owner[cell]
         keep = np.zeros(len(layout.faces), dtype=bool)
         keep[rows[mine]] = True
-        _too_curved(layout, keep, params.shell, f"shell of cell {cell}")
+        if thinned is None:
+            _too_curved(layout, keep, params.shell, f"shell of cell {cell}")
+        else:
+            _too_curved(layout, keep, MIN_SHELL / 0.95, f"shell of cell {cell}")
+            used = np.unique(layout.faces[keep])
+            thin = used[depth[used] < params.shell - 1e-9]
+            if len(thin):
+                worst = thin[np.argmin(depth[thin])]
+                thinned.append({"cell": cell, "where_mm": [float(x) for x in layout.vertices[worst]],
+                                "thickness_mm": float(depth[worst]), "vertices": int(len(thin))})
         v, f = slab_between(layout.vertices, faces[mine], top, bottom)
         parts.append(_solid_part(f"shell_{cell:03d}", v, f, cell, f"shell of cell {cell}"))
     return parts
@@ -344,9 +385,11 @@ def skeleton_part(layout: InlayLayout, params: DecomposeParams) -> Part:
     worst = used[np.argmin(share[used] - need)]
     if share[worst] < need[np.searchsorted(used, worst)]:
         x, y, z = layout.vertices[worst]
-        raise TesseraError(f"the skeleton: the surface at ({x:.1f}, {y:.1f}, {z:.1f}) mm is too curved or too thin "
-                           f"for {params.depth:g} mm deep steps (room for {layout.limit[worst]:.2f} mm); use fewer "
-                           "--steps, a smaller --rise or a larger model")
+        raise Misfit(f"the skeleton: the surface at ({x:.1f}, {y:.1f}, {z:.1f}) mm is too curved or too thin "
+                     f"for {params.depth:g} mm deep steps (room for {layout.limit[worst]:.2f} mm); use fewer "
+                     "--steps, a smaller --rise or a larger model", "too_curved",
+                     [int(layout.vertex_cell[worst])] if layout.vertex_cell[worst] >= 0 else [], (x, y, z),
+                     layout.limit[worst])
     n = len(layout.vertices)
     copies = np.concatenate([layout.vertices + layout.directions * depths[:, [j]]
                              for j in range(depths.shape[1])])       # copy j of vertex v: j * n + v

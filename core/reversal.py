@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.sparse.csgraph import dijkstra
 
-from .errors import ParameterError
+from .errors import Misfit, ParameterError
 from .fields import FieldState, Pins, grow_fields
 from .geodesic import edge_graph
 from .tessellation import Tessellation
@@ -85,8 +85,12 @@ def deepest_vertices(tess: Tessellation, distance: np.ndarray) -> np.ndarray:
 
 
 def retract(tess: Tessellation, backend, width: float, per_cell: dict[int, float] | None = None,
-            max_steps: int = 20000) -> Retraction:
+            max_steps: int = 20000, shortest: float | None = None) -> Retraction:
     """Retract every border by ``width / 2`` (mm) on each side; per_cell overrides a cell's width.
+
+    A border that stops short keeps what it reached when that is MIN_REACHED of its width, or
+    (``shortest``, mm, when given) at least ``shortest``: the border then narrows there
+    (``Retraction.width`` says how far each got); shorter ones are refused.
 
     Raises ParameterError before any work when a width is not positive or is wider than a cell
     can give (its centre lies nearer its border than half the width).
@@ -103,9 +107,9 @@ def retract(tess: Tessellation, backend, width: float, per_cell: dict[int, float
     too_wide = np.flatnonzero(widths / 2 >= 0.8 * depth)
     if len(too_wide):
         c = int(too_wide[0])
-        raise ParameterError(f"border {widths[c]:g} mm is too wide for cell {c}: its centre is only {depth[c]:.2f} mm "
-                             f"from its border, so the border may be at most {1.6 * depth[c]:.2f} mm wide there "
-                             "(use fewer cells or a narrower border)")
+        raise Misfit(f"border {widths[c]:g} mm is too wide for cell {c}: its centre is only {depth[c]:.2f} mm "
+                     f"from its border, so the border may be at most {1.6 * depth[c]:.2f} mm wide there "
+                     "(use fewer cells or a narrower border)", "cell_too_small", [c], None, 1.6 * depth[c])
 
     ctx = tess.context
     st = tess.state.copy()
@@ -144,11 +148,12 @@ def retract(tess: Tessellation, backend, width: float, per_cell: dict[int, float
         # a border that has stopped moving (held where its cell meets frozen neighbours) keeps
         # what it reached, if that is most of its width; otherwise the width is refused
         stalled = ~frozen & ~done & (steps - last_gain >= STALL_STEPS)
-        short = stalled & (2 * retreat < MIN_REACHED * widths)
+        floor = MIN_REACHED * widths if shortest is None else np.minimum(MIN_REACHED * widths, shortest)
+        short = stalled & (2 * retreat < floor)
         if short.any():
             c = int(np.flatnonzero(short)[0])
-            raise ParameterError(f"border {widths[c]:g} mm: cell {c}'s border stopped at {2 * retreat[c]:.2f} mm; "
-                                 "use a narrower --border or fewer cells")
+            raise Misfit(f"border {widths[c]:g} mm: cell {c}'s border stopped at {2 * retreat[c]:.2f} mm; "
+                         "use a narrower --border or fewer cells", "border_stopped", [c], None, 2 * retreat[c])
         done |= stalled
         reached[done] = 2 * np.minimum(retreat[done], widths[done] / 2 + 10.0)
         frozen |= done

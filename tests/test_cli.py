@@ -289,9 +289,19 @@ def test_error_non_manifold_edge(tmp_path):
     v = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1]], dtype=float)
     f = np.array([[0, 1, 2], [0, 1, 3], [0, 1, 4]])
     p = write_obj(tmp_path / "fin.obj", v, f)
-    msg = error_line(*run_cli(["tessellate", p, "--cells", 1, "-o", tmp_path / "o.ply"])[::2])
-    assert "non-manifold" in msg
+    msg = error_line(*run_cli(["tessellate", p, "--cells", 1, "--repair", "off", "-o", tmp_path / "o.ply"])[::2])
+    assert "non-manifold" in msg and "--repair auto" in msg
     assert not (tmp_path / "o.ply").exists()
+
+
+def test_info_lists_the_repairs_of_a_non_manifold_edge(tmp_path):
+    v = np.array([[0, 0, 0], [10, 0, 0], [0, 10, 0], [0, -10, 0], [0, 0, 10]], dtype=float)
+    p = write_obj(tmp_path / "fin.obj", v, np.array([[0, 1, 2], [0, 1, 3], [0, 1, 4]]))
+    rc, out, err = run_cli(["info", p])
+    assert rc == 0, err
+    report = json.loads(out)
+    assert [r["kind"] for r in report["repairs"]][0] == "non_manifold_edges"
+    assert report["repairs"][0]["where_mm"] and report["repairs"][0]["count"] == 1
 
 
 def test_error_nan_coordinates(tmp_path):

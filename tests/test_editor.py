@@ -1,8 +1,9 @@
 """TessellationEditor: active-area edits, their invariants, undo/redo and bad edits.
 
-Meshes are icospheres (ico4: 2562 vertices, ico5: 10242) and the shared fandisk model, with 30
-cells. One tessellation per (mesh, backend) comes from the conftest cache; every test builds
-fresh editors from it with ``TessellationEditor.from_tessellation`` (which copies the fields).
+Meshes are icospheres (ico4: 2562 vertices, ico5: 10242) and the generated CAD part with sharp
+edges (tests/shapes.py, in place of fandisk), with 30 cells. One tessellation per (mesh, backend)
+comes from the conftest cache; every test builds fresh editors from it with
+``TessellationEditor.from_tessellation`` (which copies the fields).
 """
 
 from __future__ import annotations
@@ -464,7 +465,7 @@ def test_apply_matches_direct_calls():
 # local edits agree with a full regrowth
 
 
-@pytest.mark.parametrize("model", ["ico5", "fandisk"])
+@pytest.mark.parametrize("model", ["ico5", "cad-part"])
 def test_random_insertions_agree_with_full_regrowth(model, record_property):
     ed = editor(model, FAST_BACKEND)
     rng = np.random.default_rng(2024)

@@ -1,9 +1,10 @@
 """Fabrication stage by stage in FreeCAD: Cuts -> Connectors -> Labels -> Build (api.make_cuts,
 make_connectors, make_labels, make_build), headless.
 
-One script (this venv's Python with ``import_freecad()``) grows 8 cells on a shared model (the
-rocker arm scaled to 200 mm: half the bunny's triangles, for the suite's time), decomposes, runs the four stages and, for comparison, the
-one-object Fabrication with the same parameters; then changes one stage's parameter at a time and records which stages ran again;
+One script (this venv's Python with ``import_freecad()``) grows 8 cells on a test model (the
+generated genus-1 ring arm of tests/shapes.py, in place of the rocker arm, scaled to 200 mm: under
+a third of the bunny's triangles, for the suite's time), decomposes, runs the four stages and,
+for comparison, the one-object Fabrication with the same parameters; then changes one stage's parameter at a time and records which stages ran again;
 saves. A second process reopens the document: nothing runs, the Build exports the same parts.
 Last, ``api.remove`` of the Cuts removes every stage after it and everything they generated.
 """
@@ -15,7 +16,7 @@ import sys
 
 import pytest
 
-from conftest import shared_model_path
+from conftest import model_path
 from test_freecad_addon import ROOT, _run
 from test_freecad_tessellation import _env, _result
 
@@ -155,7 +156,7 @@ def chain(tmp_path_factory):
         pytest.skip("FreeCAD's Python modules are not installed (Debian: apt-get install freecad-python3)")
     for module in ("manifold3d", "cadquery", "pyamg"):
         pytest.importorskip(module, reason=f"fabrication needs {module}")
-    model = shared_model_path("rocker-arm")
+    model = model_path("ring-arm")
     work = tmp_path_factory.mktemp("fc_stages")
     (work / "home").mkdir()
     env = _env(work / "home", TESSERA_ROOT=str(ROOT))

@@ -25,7 +25,7 @@ from pathlib import Path
 
 import pytest
 
-from conftest import shared_model_path
+from conftest import model_path
 from test_freecad_addon import (
     ROOT, _isolated_env, _run, _skip_unless, _tessera_errors, _user_mod_dir,
 )
@@ -188,7 +188,7 @@ def built(tmp_path_factory):
     if find_freecad_lib() is None:
         pytest.skip("FreeCAD's Python modules are not installed (Debian: apt-get install "
                     "freecad-python3), or set FREECAD_LIB")
-    model = shared_model_path("spot")
+    model = model_path("spot")
     work = tmp_path_factory.mktemp("fc_build")
     (work / "home").mkdir()
     script = work / "build.py"

@@ -7,7 +7,8 @@ import pytest
 
 from conftest import load_context, requires_opencl, sphere_voronoi_labels, tessellation
 
-MODELS = ["stanford-bunny", "spot", "rocker-arm", "fandisk", "homer", "ico6"]
+# the in-repo scans (tests/data), the generated shapes (tests/shapes.py: genus 1, sharp edges, limbs), a sphere
+MODELS = ["stanford-bunny", "spot", "ring-arm", "cad-part", "figure", "ico6"]
 
 
 @pytest.mark.parametrize("model", MODELS)
@@ -39,7 +40,7 @@ def test_opencl_is_deterministic():
     from conftest import backend
     from core.tessellation import TessellationOptions, tessellate
 
-    ctx = load_context("rocker-arm")
+    ctx = load_context("ring-arm")
     opts = TessellationOptions(cells=30, seed=7, backend="opencl")
     one = tessellate(ctx, opts, backend=backend("opencl"))
     two = tessellate(ctx, opts, backend=backend("opencl"))
@@ -51,7 +52,7 @@ def test_numpy_is_deterministic_and_seed_dependent():
     from core.fields import get_backend
     from core.tessellation import TessellationOptions, tessellate
 
-    ctx = load_context("fandisk")
+    ctx = load_context("cad-part")
     be = get_backend("numpy")
     one = tessellate(ctx, TessellationOptions(cells=20, seed=3), backend=be)
     two = tessellate(ctx, TessellationOptions(cells=20, seed=3), backend=be)

@@ -1,6 +1,7 @@
 """Tests for core.mesh: reading, cleaning and validating triangle surface meshes.
 
-Bad meshes are written to tmp_path by the tests themselves; the shared models are read in place.
+Bad meshes are written to tmp_path by the tests themselves; the test models come from conftest's
+model_path (Spot and the bunny from tests/data, the generated shapes of tests/shapes.py as OBJ).
 """
 
 from __future__ import annotations
@@ -8,7 +9,6 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
-import os
 import time
 from pathlib import Path
 
@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 import trimesh
 
+from conftest import model_path
 from core.errors import MeshError, ParameterError, TesseraError
 from core.mesh import (
     DEFAULT_MAX_VERTICES,
@@ -26,9 +27,6 @@ from core.mesh import (
     from_arrays,
     load_mesh,
 )
-
-MODELS = Path(os.environ.get("TESSERA_SHARED_MODELS",
-                           Path(__file__).resolve().parents[2] / "shared" / "models"))
 
 # a tetrahedron wound outwards: vertices (4, 3) mm, faces (4, 3)
 TETRA_V = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]], dtype=float)
@@ -79,12 +77,6 @@ def assert_consistent_winding(faces: np.ndarray) -> None:
 
 def needs_lxml() -> None:
     pytest.importorskip("lxml", reason="trimesh reads and writes 3MF through lxml")
-
-
-def models_dir() -> Path:
-    if not MODELS.is_dir():
-        pytest.skip(f"shared models not found at {MODELS}")
-    return MODELS
 
 
 # --------------------------------------------------------------------------------------------
@@ -318,8 +310,8 @@ def test_non_manifold_edge(tmp_path):
     vertices = [[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1]]
     faces = [[0, 1, 2], [1, 0, 3], [0, 1, 4]]  # three faces on edge 0-1
     with pytest.raises(MeshError, match=r"1 non-manifold edges.*used by 3 faces.*\(0, 0, 0\) mm"
-                                        r".*\(1, 0, 0\) mm.*Repair non Manifold Edges"):
-        load_mesh(write_obj(tmp_path / "book.obj", vertices, faces))
+                                        r".*\(1, 0, 0\) mm.*--repair auto.*Repair non Manifold Edges"):
+        load_mesh(write_obj(tmp_path / "book.obj", vertices, faces), repair="off")
 
 
 def test_non_manifold_vertex_two_cones(tmp_path):
@@ -329,14 +321,14 @@ def test_non_manifold_vertex_two_cones(tmp_path):
     second = np.where(TETRA_F == 0, 0, TETRA_F + 3)[:, [0, 2, 1]]
     faces = np.vstack([TETRA_F, second])
     with pytest.raises(MeshError, match=r"1 non-manifold vertices.*\(0, 0, 0\) mm.*2 separate "
-                                        r"fans.*Repair non Manifold Vertices"):
-        load_mesh(write_off(tmp_path / "cones.off", vertices, faces))
+                                        r"fans.*--repair auto.*Repair non Manifold Vertices"):
+        load_mesh(write_off(tmp_path / "cones.off", vertices, faces), repair="off")
 
 
 def test_non_manifold_vertex_bowtie():
     vertices = [[0, 0, 0], [1, 1, 0], [1, -1, 0], [-1, 1, 0], [-1, -1, 0]]
     with pytest.raises(MeshError, match="1 non-manifold vertices"):
-        from_arrays(vertices, [[0, 2, 1], [0, 3, 4]])
+        from_arrays(vertices, [[0, 2, 1], [0, 3, 4]], repair="off")
 
 
 def test_non_manifold_vertex_check_is_fast():
@@ -422,7 +414,7 @@ def test_units_inch_scales_by_25_4(tmp_path):
 def test_declared_file_units_that_disagree_are_noted(tmp_path):
     needs_lxml()
     path = tmp_path / "t.3mf"
-    trimesh.Trimesh(TETRA_V, TETRA_F, process=False).export(path)  # declares millimetres
+    trimesh.Trimesh(TETRA_V * 20, TETRA_F, process=False).export(path)  # declares millimetres
     assert load_mesh(path).report.warnings == ()
     assert any("declares its units as 'mm'" in w for w in load_mesh(path, units="in").report.warnings)
 
@@ -452,7 +444,7 @@ def test_surface_mesh_arrays():
 
 
 def test_to_trimesh_and_to_dict():
-    mesh = from_arrays(TETRA_V, TETRA_F, source="tetra")
+    mesh = from_arrays(TETRA_V * 20, TETRA_F, source="tetra")
     tm = mesh.to_trimesh()
     assert isinstance(tm, trimesh.Trimesh) and tm.is_watertight
     np.testing.assert_array_equal(tm.faces, mesh.faces)
@@ -490,27 +482,26 @@ def test_3mf_with_several_objects_is_joined(tmp_path):
 
 
 # --------------------------------------------------------------------------------------------
-# the shared models
+# the test models
 
 
-@pytest.mark.parametrize("name", ["fandisk", "homer", "rocker-arm", "spot", "stanford-bunny"])
-def test_shared_model_loads(name):
-    path = models_dir() / f"{name}.obj"
-    if not path.exists():
-        pytest.skip(f"{path} not found")
-    mesh = load_mesh(path)
+@pytest.mark.parametrize("name", ["cad-part", "figure", "ring-arm", "spot", "stanford-bunny"])
+def test_model_loads(name):
+    mesh = load_mesh(model_path(name))
     assert mesh.report.faces > 1000
     assert_consistent_winding(mesh.faces)
     if name == "stanford-bunny":
         assert mesh.report.boundary_loops > 0 and mesh.report.genus is None
-    if name == "rocker-arm":
+    if name == "ring-arm":
         assert mesh.report.genus == 1
+    if name in ("cad-part", "figure"):
+        assert (mesh.report.boundary_loops, mesh.report.components, mesh.report.genus) == (0, 1, 0)
     if mesh.report.boundary_loops == 0:
         assert signed_volume(mesh) > 0
 
 
 def test_spot_texture_seams_are_merged():
-    path = models_dir() / "spot.obj"
+    path = model_path("spot")
     # trimesh's default OBJ reader splits vertices at texture seams; merging must close them
     split = trimesh.load(path, process=False)
     mesh = from_arrays(split.vertices, split.faces, source="spot")
@@ -527,7 +518,7 @@ def test_spot_texture_seams_are_merged():
 
 
 def test_bunny_validation_is_fast():
-    path = models_dir() / "stanford-bunny.obj"
+    path = model_path("stanford-bunny")
     split = trimesh.load(path, process=False)
     start = time.perf_counter()
     from_arrays(split.vertices, split.faces)

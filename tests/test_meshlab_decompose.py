@@ -239,14 +239,14 @@ def test_running_again_replaces_the_part_layers_and_keeps_the_transform():
     assert all(np.array_equal(ms.mesh(i).transform_matrix(), matrix) for i in part_layers(ms))
 
 
-def test_decompose_a_shared_model_scaled_by_a_native_filter():
-    """The rocker arm (a shared test model) scaled to 150 mm by MeshLab's own transform filter,
-    then tessellated and decomposed: one layer per part, each a closed two-manifold, and the
-    exact gap between shells and skeleton reported."""
-    from conftest import shared_model_path
+def test_decompose_a_generated_model_scaled_by_a_native_filter():
+    """The genus-1 ring arm (a generated test model, in place of the rocker arm) scaled to 150 mm
+    by MeshLab's own transform filter, then tessellated and decomposed: one layer per part, each
+    a closed two-manifold, and the exact gap between shells and skeleton reported."""
+    from conftest import model_path
 
     ms = pymeshlab.MeshSet()
-    ms.load_new_mesh(str(shared_model_path("rocker-arm")))
+    ms.load_new_mesh(str(model_path("ring-arm")))
     box = ms.current_mesh().bounding_box()
     ms.apply_filter("compute_matrix_from_scaling_or_normalization", axisx=150.0 / box.dim_x() if box.dim_x() >= max(
         box.dim_y(), box.dim_z()) else 150.0 / max(box.dim_y(), box.dim_z()), uniformflag=True)

@@ -1,7 +1,7 @@
 """The pymeshlab filters: layers, attributes, agreement with the CLI, edits, projects, scripts, errors.
 
-Runs on the numpy backend, on Spot and Fandisk from ../shared/models (20 cells) and on small
-icospheres. Never imports FreeCAD: pymeshlab cannot share a process with it.
+Runs on the numpy backend, on Spot (tests/data) and the generated CAD part with sharp edges
+(tests/shapes.py, in place of Fandisk), 20 cells, and on small icospheres. Never imports FreeCAD: pymeshlab cannot share a process with it.
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ pymeshlab = pytest.importorskip("pymeshlab", reason="pymeshlab is not installed 
                                 "the MeshLab filters need it")
 
 import meshlab_filters as tf  # noqa: E402
-from conftest import read_ply_vertices, shared_model_path  # noqa: E402
+from conftest import model_path, read_ply_vertices  # noqa: E402
 from core.errors import MeshError, TesseraError  # noqa: E402
 from core.mesh import from_arrays  # noqa: E402
 from core.models import icosphere  # noqa: E402
@@ -50,7 +50,7 @@ def cells_of(ms) -> np.ndarray:
 @pytest.fixture(scope="module")
 def spot(tmp_path_factory):
     """Spot tessellated by the filter: (MeshSet, summary, .tess path)."""
-    path = shared_model_path("spot")
+    path = model_path("spot")
     tess = tmp_path_factory.mktemp("spot") / "spot.tess"
     ms = meshset(path)
     summary = tf.tessellate(ms, cells=N_CELLS, backend="numpy", save=str(tess))
@@ -95,7 +95,7 @@ def test_tessellate_agrees_with_the_cli(spot, tmp_path, capsys):
     ms, summary, _ = spot
     out = tmp_path / "cli.ply"
     capsys.readouterr()
-    rc = tessera(["tessellate", shared_model_path("spot"), "--cells", N_CELLS, "--backend", "numpy", "-o", out,
+    rc = tessera(["tessellate", model_path("spot"), "--cells", N_CELLS, "--backend", "numpy", "-o", out,
                   "--json", "-q"])
     cli = json.loads(capsys.readouterr().out)
     assert rc == 0
@@ -115,7 +115,7 @@ def edited(spot):
     """A fresh Spot MeshSet continued from the .tess file (insert, remove), then merged through its
     in-memory session: (ms, [report of the first call, report of the second])."""
     _, summary, tess = spot
-    ms = meshset(shared_model_path("spot"))
+    ms = meshset(model_path("spot"))
     vertex = next(v for v in range(0, 2930, 97) if v not in set(summary["seeds"]))
     first = tf.edit(ms, ops=[{"op": "insert", "vertex": vertex}, {"op": "remove", "cell": 3}], tess=str(tess))
     a, b = (int(c) for c in tf.editor_of(ms).adjacency()[0])
@@ -217,13 +217,13 @@ def test_export_project_refuses_a_wrong_path(spot, tmp_path):
 
 # ------------------------------------------------------------------------------------ runner
 def test_runner_mixes_native_and_tessera_filters(tmp_path, capsys):
-    path = shared_model_path("fandisk")
+    path = model_path("cad-part")
     script = tmp_path / "script.json"
     script.write_text(json.dumps([
         {"filter": "apply_coord_laplacian_smoothing", "params": {"stepsmoothnum": 1}},
         {"filter": "tessellate", "params": {"cells": N_CELLS, "backend": "numpy"}},
     ]))
-    out = tmp_path / "fandisk_cells.ply"
+    out = tmp_path / "cad-part_cells.ply"
     capsys.readouterr()
     rc = filters_main(["run", script, path, "-o", out, "--json"])
     report = json.loads(capsys.readouterr().out)
@@ -306,15 +306,23 @@ def test_edit_parameter_errors_name_the_parameter(call, parameter):
 
 
 def test_bad_meshes_raise_the_core_mesh_error():
-    v = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1]], dtype=float)
-    f = np.array([[0, 1, 2], [1, 0, 3], [0, 1, 4]], dtype=np.int32)  # three faces on edge 0-1
+    n = 24   # a Moebius strip: non-orientable, which no repair makes printable
+    t = 2 * np.pi * np.arange(n) / n
+    rails = [np.stack([(10 + w * np.cos(t / 2)) * np.cos(t), (10 + w * np.cos(t / 2)) * np.sin(t),
+                       w * np.sin(t / 2)], axis=1) for w in (2.0, -2.0)]
+    v = np.vstack(rails)
+    f = []
+    for i in range(n):
+        a2, b2 = (i + 1, n + i + 1) if i < n - 1 else (n, 0)
+        f += [[i, n + i, a2], [n + i, b2, a2]]
+    f = np.asarray(f, dtype=np.int32)
     ms = pymeshlab.MeshSet()
-    ms.add_mesh(pymeshlab.Mesh(vertex_matrix=v, face_matrix=f), "fan")
+    ms.add_mesh(pymeshlab.Mesh(vertex_matrix=v, face_matrix=f), "strip")
     with pytest.raises(MeshError) as err:
         tf.tessellate(ms, cells=2, backend="numpy")
     with pytest.raises(MeshError) as core:
-        from_arrays(v, f, source="layer 0 'fan'")
-    assert str(err.value) == str(core.value)
+        from_arrays(v, f, source="layer 0 'strip'")
+    assert str(err.value) == str(core.value) and "non-orientable" in str(err.value)
     with pytest.raises(MeshError, match="holds no mesh"):
         tf.tessellate(pymeshlab.MeshSet())
     cloud = pymeshlab.MeshSet()

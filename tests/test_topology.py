@@ -130,36 +130,37 @@ def test_junctions_two_triple_points_across_one_edge():
 
 
 @pytest.fixture(scope="module")
-def rocker():
-    return tessellation("rocker-arm", FAST, 50)
+def ring_arm():
+    """The generated genus-1 arm (tests/shapes.py), 50 cells."""
+    return tessellation("ring-arm", FAST, 50)
 
 
-def test_rocker_arm_is_genus_one(rocker):
-    ctx = rocker.context
+def test_ring_arm_is_genus_one(ring_arm):
+    ctx = ring_arm.context
     chi = len(ctx.vertices) - len(ctx.edges) + len(ctx.faces)
-    assert chi == 0, "the growth mesh of rocker-arm is a torus"
-    assert (rocker.cell_pieces() == 1).all()
+    assert chi == 0, "the growth mesh of the ring arm is a torus"
+    assert (ring_arm.cell_pieces() == 1).all()
 
 
-def test_rocker_arm_dual_euler_characteristic(rocker):
-    dual = rocker.dual
+def test_ring_arm_dual_euler_characteristic(ring_arm):
+    dual = ring_arm.dual
     chi = len(dual.points) - len(dual.edges) + len(dual.faces)
     assert chi == 0, f"V - E + F = {len(dual.points)} - {len(dual.edges)} + {len(dual.faces)} = {chi}"
 
 
-def test_rocker_arm_true_triple_points(rocker):
-    tp = triple_points(rocker.labels, rocker.context.faces)
-    counts = edge_counts(rocker.adjacency, tp)
+def test_ring_arm_true_triple_points(ring_arm):
+    tp = triple_points(ring_arm.labels, ring_arm.context.faces)
+    counts = edge_counts(ring_arm.adjacency, tp)
     assert (counts == 2).all(), np.bincount(counts).tolist()
-    assert rocker.n_cells - len(rocker.adjacency) + len(tp) == 0
-    assert rocker.dual.is_manifold()
+    assert ring_arm.n_cells - len(ring_arm.adjacency) + len(tp) == 0
+    assert ring_arm.dual.is_manifold()
 
 
 # ---------------------------------------------------------------------------------------------
 # threshold estimate vs borders
 
 
-@pytest.mark.parametrize("model, cells", [("ico4", 20), ("fandisk", 20)])
+@pytest.mark.parametrize("model, cells", [("ico4", 20), ("cad-part", 20)])
 def test_threshold_estimate_and_cleanup(model, cells):
     from core.topology import border_pairs, cell_adjacency, threshold_adjacency
 
@@ -202,7 +203,7 @@ def test_threshold_adjacency_hand_made():
 # areas, centroids, connectivity
 
 
-@pytest.mark.parametrize("model, cells", [("ico4", 20), ("fandisk", 20)])
+@pytest.mark.parametrize("model, cells", [("ico4", 20), ("cad-part", 20)])
 def test_cell_areas_and_centroids(model, cells):
     import trimesh
 
@@ -234,7 +235,7 @@ def test_cell_areas_and_centroids(model, cells):
     assert (tess.labels[nearest] == np.arange(cells)).mean() >= 0.9
 
 
-@pytest.mark.parametrize("model, cells", [("ico4", 20), ("fandisk", 20)])
+@pytest.mark.parametrize("model, cells", [("ico4", 20), ("cad-part", 20)])
 def test_cells_are_connected(model, cells):
     tess = tessellation(model, "numpy", cells)
     assert (tess.cell_pieces() == 1).all()

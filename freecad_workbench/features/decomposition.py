@@ -493,6 +493,12 @@ def publish(obj, dec, seconds: float) -> None:
     obj.Report = json.dumps(report, default=float)
     obj.Seconds = float(seconds)
     obj.Status = ok_status(obj) + f", in {seconds:.1f} s"
+    if dec.adaptations:   # listed one by one in Report's "adaptations"
+        from core.adapt import summary_line
+
+        line = summary_line(dec.adaptations, len(dec.source_cells or dec.shells))
+        obj.Status += "; " + line.split(";")[0]
+        FreeCAD.Console.PrintWarning(f"Tessera: {obj.Label}: {line.replace('report.json', 'its Report')}\n")
     gap = float(report["gap_below_mm"])
     if gap < dec.params.clearance - 0.01:
         FreeCAD.Console.PrintWarning(

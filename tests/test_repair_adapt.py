@@ -1,0 +1,150 @@
+"""Repair on intake (core.repair, core.mesh) and local adaptation of a decomposition (core.adapt)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import trimesh
+
+from core.errors import MeshError, Misfit
+from core.mesh import from_arrays, load_mesh, rescale
+from core.repair import SPLIT_SHIFT
+
+
+def edge_uses(faces: np.ndarray) -> np.ndarray:
+    edges = np.sort(np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]), axis=1)
+    return np.unique(edges, axis=0, return_counts=True)[1]
+
+
+def kinds(mesh) -> dict:
+    return {r["kind"]: r["count"] for r in mesh.report.repairs}
+
+
+BOOK_V = np.array([[0, 0, 0], [10, 0, 0], [0, 10, 0], [0, -10, 0], [0, 0, 10]], dtype=float)
+BOOK_F = np.array([[0, 1, 2], [1, 0, 3], [0, 1, 4]])  # three faces on edge 0-1
+
+
+def test_non_manifold_edge_is_repaired_and_listed():
+    mesh = from_arrays(BOOK_V, BOOK_F)
+    assert kinds(mesh)["non_manifold_edges"] == 1
+    assert edge_uses(mesh.faces).max() <= 2 and len(mesh.faces) == 3   # nothing removed: detached
+    entry = mesh.report.repairs[0]
+    assert entry["where_mm"] and any("non-manifold edges" in w for w in mesh.report.warnings)
+    with pytest.raises(MeshError, match="non-manifold edges"):
+        from_arrays(BOOK_V, BOOK_F, repair="off")
+
+
+def test_two_cones_touching_at_a_tip_are_parted():
+    tetra = trimesh.creation.box([10, 10, 10])
+    a = tetra.vertices - tetra.vertices.min(axis=0)                  # corner at the origin
+    b = -a                                                             # the mirror image: meets it there
+    v = np.vstack([a, b])
+    f = np.vstack([tetra.faces, tetra.faces[:, ::-1] + len(a)])
+    merged = from_arrays(v, f)
+    assert kinds(merged)["non_manifold_vertices"] == 1
+    assert len(merged.vertices) == len(v) - 1 + 1                     # merged at the tip, then split again
+    tip = np.flatnonzero(np.linalg.norm(merged.vertices, axis=1) < 1.0)
+    assert len(tip) == 2 and np.linalg.norm(merged.vertices[tip[0]] - merged.vertices[tip[1]]) > 0
+    # each copy moved into its own box, by SPLIT_SHIFT of the way to its fan's neighbours
+    assert 0 < np.abs(merged.vertices[tip]).max() < 10 * SPLIT_SHIFT * 10
+    assert merged.report.components == 2 and merged.report.genus is None
+    assert trimesh.Trimesh(merged.vertices, merged.faces).split(only_watertight=True).__len__() == 2
+
+
+def test_bowtie_is_split():
+    v = [[0, 0, 0], [10, 10, 0], [10, -10, 0], [-10, 10, 0], [-10, -10, 0]]
+    mesh = from_arrays(v, [[0, 2, 1], [0, 3, 4]])
+    assert kinds(mesh) == {"non_manifold_vertices": 1} and len(mesh.vertices) == 6
+    assert sorted(mesh.source_index.tolist()) == [0, 0, 1, 2, 3, 4]
+
+
+def test_tiny_pieces_are_removed_and_listed():
+    sphere = trimesh.creation.icosphere(3, radius=50.0)
+    speck = np.array([[200, 0, 0], [200.1, 0, 0], [200, 0.1, 0]])
+    v = np.vstack([sphere.vertices, speck])
+    f = np.vstack([sphere.faces, [[len(sphere.vertices), len(sphere.vertices) + 1, len(sphere.vertices) + 2]]])
+    mesh = from_arrays(v, f)
+    assert kinds(mesh) == {"tiny_pieces": 1}
+    assert len(mesh.faces) == len(sphere.faces) and mesh.report.components == 1
+    assert mesh.report.repairs[0]["where_mm"][0][0] == pytest.approx(200.03, abs=0.05)
+    assert len(from_arrays(v, f, repair="off").faces) == len(f)      # off: kept (a piece is not an error)
+
+
+def test_repair_mode_is_checked():
+    with pytest.raises(Exception, match="repair='fix' is not a repair mode"):
+        from_arrays(BOOK_V, BOOK_F, repair="fix")
+
+
+@pytest.mark.parametrize("suffix, text", [
+    (".obj", b"# caf\xe9 mod\xe8le\nv 0 0 0\nv 10 0 0\nv 0 10 0\nv 0 0 10\nf 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n"),
+    (".stl", b"solid caf\xe9\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 10 0 0\nvertex 0 10 0\nendloop\n"
+             b"endfacet\nendsolid caf\xe9\n"),
+])
+def test_text_files_that_are_not_utf8_are_read(tmp_path, suffix, text):
+    path = tmp_path / f"latin1{suffix}"
+    path.write_bytes(text)
+    assert len(load_mesh(path).faces) in (1, 4)
+
+
+def test_a_model_in_unit_scale_is_warned_about_and_rescale_keeps_the_report():
+    sphere = trimesh.creation.icosphere(2, radius=0.42)
+    v = np.vstack([sphere.vertices, BOOK_V / 1000 + 5])
+    f = np.vstack([sphere.faces, BOOK_F + len(sphere.vertices)])
+    mesh = from_arrays(v, f)
+    note = [w for w in mesh.report.warnings if "mm across" in w]
+    assert note and "--size" in note[0] and "--units" in note[0]
+    big = rescale(mesh, 150.0)
+    assert np.ptp(big.vertices, axis=0).max() == pytest.approx(150.0)
+    assert not any("mm across" in w for w in big.report.warnings)
+    assert big.report.repairs == mesh.report.repairs and big.report.repairs
+    assert json.loads(json.dumps(big.report.to_dict()))["extent_mm"] == pytest.approx(150.0)
+
+
+# --------------------------------------------------------------------------------------------
+# adapting locally
+
+
+@pytest.fixture(scope="module")
+def crowded():
+    """The built-in vase at 50 mm with 30 random cells: three of them too small for the 4 mm
+    border and the steps (the rest fit)."""
+    from core.decompose import MIN_OPENING, room_in_cells
+    from core.fields import get_backend
+    from core.models import default_model
+    from core.parts import DecomposeParams
+    from core.tessellation import MeshContext, TessellationOptions, tessellate
+
+    backend = get_backend("auto")
+    mesh = rescale(from_arrays(*default_model()), 50.0)
+    tess = tessellate(MeshContext(mesh.vertices, mesh.faces), TessellationOptions(cells=30), backend=backend)
+    depth, reach = room_in_cells(tess, DecomposeParams())
+    short = np.flatnonzero(2 * (depth - reach - MIN_OPENING) < DecomposeParams().border)
+    assert 1 <= len(short) <= 5, "the case needs a few cells without room"
+    return tess, backend
+
+
+def test_strict_refuses_the_crowded_cell(crowded):
+    from core.decompose import decompose
+
+    tess, backend = crowded
+    with pytest.raises(Misfit, match="too small.*--size MM: it is 50 mm across") as err:
+        decompose(tess, backend=backend, strict=True)
+    assert err.value.kind == "cell_too_small" and err.value.cells
+
+
+def test_default_adapts_where_the_cell_is_crowded_and_keeps_the_rest(crowded):
+    from core.decompose import decompose
+
+    tess, backend = crowded
+    dec = decompose(tess, backend=backend)
+    report = dec.report()
+    assert report["adaptations"], "a crowded cell must be adapted, not refused"
+    touched = set(report["adapted_cells"])
+    assert 0 < len(touched) <= 0.2 * tess.n_cells
+    for a in report["adaptations"]:
+        assert a["kind"] in ("border_narrowed", "cells_merged", "shell_thinned") and a["why"] and a["change"]
+    assert all(p["watertight"] for p in report["parts"])
+    assert len(dec.shells) == dec.tessellation.n_cells == len(report["source_cells"])
+    assert report["min_gap_mm"] >= 0.5 * dec.params.clearance
