@@ -112,6 +112,11 @@ def adapt_until_it_fits(tess: Tessellation, border: float, attempt: Attempt, bac
             merges = sum(a.kind == "cells_merged" for a in done)
             change = _adapt(editor, borders, border, cells[0], misfit,
                             may_merge=merges < max(2, MERGE_SHARE * len(tess.seeds)))
+            if change is None and _smallest_neighbour(editor, cells[0]) is None:
+                seed = current.seeds[ids.index(cells[0])]
+                raise Misfit(f"{misfit} (adapting locally: cell {cells[0]} is a separate piece of the model on its own, "
+                             "with no neighbour to merge with)", "isolated", [ids.index(cells[0])],
+                             current.context.vertices[seed], misfit.value) from misfit
             if change is None:
                 raise Misfit(f"{misfit} (adapting locally: {_tried(done)}; nothing left to change in cell "
                              f"{cells[0]}: its border is {MIN_BORDER:g} mm and it has no neighbour to merge with, or "

@@ -243,32 +243,39 @@ def cmd_edit(args) -> int:
     return 0
 
 
-def _source_tessellation(args, progress: bool):
-    """A tessellation from a mesh (grown now) or from a .tess file (as edited), and the mesh's
-    intake report (None for a .tess file)."""
-    if str(args.mesh).endswith(".tess"):
-        from .fields import get_backend
-        from .tessfile import load_tess
-
-        return load_tess(args.mesh, get_backend(args.backend)).to_tessellation(), None
-    mesh = _load(args.mesh, args.units, args.size, args.repair)
-    for w in mesh.report.warnings:
-        log.info("mesh: %s", w)
-    return _tessellate(args, mesh, progress), mesh.report.to_dict()
-
-
 def _decompose_cli(args, params):
     """Tessellate (or load) and decompose as the command line asks; says what was adapted."""
     from .adapt import summary_line
     from .decompose import decompose
     from .fields import get_backend
 
-    tess, mesh_report = _source_tessellation(args, not args.quiet)
-    dec = decompose(tess, params, get_backend(args.backend), progress=_StageProgress(not args.quiet, "decompose"),
-                    strict=args.strict)
+    from .mesh import from_arrays
+    from .pieces import decompose_pieces
+
+    backend = get_backend(args.backend)
+    stages = _StageProgress(not args.quiet, "decompose")
+    if str(args.mesh).endswith(".tess"):
+        from .tessfile import load_tess
+
+        mesh_report = None
+        dec = decompose(load_tess(args.mesh, backend).to_tessellation(), params, backend, progress=stages,
+                        strict=args.strict)
+    else:
+        mesh = _load(args.mesh, args.units, args.size, args.repair)
+        for w in mesh.report.warnings:
+            log.info("mesh: %s", w)
+        mesh_report = mesh.report.to_dict()
+
+        def grow(v, f):
+            return _tessellate(args, from_arrays(v, f, source=mesh.report.source) if len(f) != len(mesh.faces)
+                               else mesh, not args.quiet)
+
+        dec = decompose_pieces(mesh.vertices, mesh.faces, args.cells, grow,
+                               lambda t: decompose(t, params, backend, progress=stages, strict=args.strict),
+                               say=lambda line: log.warning("%s", line))
     dec.mesh_report = mesh_report
     if dec.adaptations:
-        log.warning("%s", summary_line(dec.adaptations, tess.n_cells))
+        log.warning("%s", summary_line(dec.adaptations, len(dec.source_cells or dec.shells)))
     return dec
 
 

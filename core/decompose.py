@@ -64,10 +64,17 @@ class Decomposition:
     adaptations: list[Adaptation] = field(default_factory=list)  # local changes of the design (core.adapt)
     source_cells: list[int] | None = None  # each cell's index in the tessellation given (differs after merges)
     mesh_report: dict | None = None  # what intake found and repaired (core.mesh.MeshReport.to_dict()), when known
+    solids: list[Part] = field(default_factory=list)  # separate pieces too small for a cell, printed whole
+    set_aside: list[dict] = field(default_factory=list)  # what core.pieces took out of the mesh (solids and dropped)
+
+    def source_cell(self, cell: int) -> int:
+        """The index in the tessellation given to ``decompose`` of this decomposition's ``cell``
+        (they differ where cells were merged); -1 stays -1."""
+        return -1 if cell < 0 else int(cell if self.source_cells is None else self.source_cells[cell])
 
     @property
     def parts(self) -> list[Part]:
-        return self.skeleton + self.shells
+        return self.skeleton + self.shells + self.solids
 
     def gap_below(self) -> float:
         """The smallest gap (mm) between a shell's bottom and the step under it, as measured
@@ -102,6 +109,7 @@ class Decomposition:
             "parameters": asdict(self.params),
             "cells": self.tessellation.n_cells,
             "volumes_mm3": {"skeleton": skeleton, "shells": shells, "total": skeleton + shells,
+                            "solids": sum(p.volume for p in self.solids),
                             "solid_skin": skin, "saved": skin - (skeleton + shells)},
             "shell_offset_mm": self.shell_offset,
             "side_gap_mm": self.side_gap,
@@ -115,6 +123,7 @@ class Decomposition:
                                 if w < self.params.inlay - 1e-9},
             "floored_cells": [] if self.floored is None else [int(c) for c in np.flatnonzero(self.floored)],
             "mesh": self.mesh_report,
+            "pieces_set_aside": self.set_aside,
             "adaptations": [a.to_dict() for a in self.adaptations],
             "adapted_cells": sorted({c for a in self.adaptations for c in a.cells}),
             "source_cells": list(range(self.tessellation.n_cells)) if self.source_cells is None else self.source_cells,
@@ -140,7 +149,8 @@ def part_entry(part: Part) -> dict:
 
     man = part.manifold()
     ok = man.status() == m3d.Error.NoError and not man.is_empty()
-    return {"name": part.name, "kind": "shell" if part.cell >= 0 else "skeleton", "cell": part.cell,
+    kind = "shell" if part.cell >= 0 else "solid" if part.name.startswith("solid") else "skeleton"
+    return {"name": part.name, "kind": kind, "cell": part.cell,
             "vertices": int(len(part.vertices)), "faces": int(len(part.faces)), "volume_mm3": part.volume,
             "watertight": bool(ok), "genus": int(man.genus()) if ok else -1}
 

@@ -323,6 +323,11 @@ def label_parts(connected: CutSkeleton, params: FabricateParams,
     if params.labels:
         say(0.6, "debossing the numbers")
         parts = _deboss_labels(parts, labels, dec, params, notes)
+    for k, solid in enumerate(dec.solids):   # pieces too small for a cell, printed whole (core.pieces)
+        parts.append(replace(solid, name=f"solid_S{k + 1}"))
+        labels.append(f"S{k + 1}")
+        kinds.append("solid")
+        neighbours.append([])
     clock.lap("emboss")
     return LabelledParts(connected, parts, labels, kinds, neighbours, records, notes, comparison, timings)
 

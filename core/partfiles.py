@@ -24,6 +24,8 @@ def write_decomposition(dec: Decomposition, folder: str | Path, png: bool = True
         files[part.name] = str(write_stl(out / f"{part.name}.stl", part.vertices, part.faces, part.name))
     for part in dec.shells:
         files[part.name] = str(write_stl(out / "shells" / f"{part.name}.stl", part.vertices, part.faces, part.name))
+    for part in dec.solids:
+        files[part.name] = str(write_stl(out / "solids" / f"{part.name}.stl", part.vertices, part.faces, part.name))
     report = dec.report()
     for entry in report["parts"]:
         entry["file"] = files[entry["name"]]

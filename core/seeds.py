@@ -22,13 +22,18 @@ def vertex_components(n_vertices: int, edges: np.ndarray) -> np.ndarray:
 
 
 def seeds_per_component(n_cells: int, component: np.ndarray, mass: np.ndarray) -> np.ndarray:
-    """How many seeds each component gets: >= 1 each, the rest by area (largest remainder)."""
+    """How many seeds each component gets: >= 1 each, the rest by area (largest remainder).
+
+    With fewer cells than components, each component gets one (more cells than asked, said in
+    the log; ``tessera decompose`` sets the pieces too small for a cell aside first)."""
     n_comp = int(component.max()) + 1
     if n_cells < n_comp:
-        raise ParameterError(
-            f"--cells {n_cells} is fewer than the mesh's {n_comp} connected components; every "
-            f"component needs a cell: ask for at least {n_comp} cells or remove small components"
-        )
+        import logging
+
+        logging.getLogger("tessera").warning(
+            "--cells %d is fewer than the mesh's %d separate pieces: each piece gets one cell (%d cells)",
+            n_cells, n_comp, n_comp)
+        n_cells = n_comp
     area = np.bincount(component, weights=mass, minlength=n_comp)
     counts = np.ones(n_comp, dtype=np.int64)
     share = area / area.sum() * (n_cells - n_comp)

@@ -77,8 +77,9 @@ def decompose(ms, *, border=4.0, shell=1.0, steps=2, rise=1.0, inlay=1.5, cleara
     _drop_parts(ms, source)
     made = []
     for part in dec.parts:
-        cell_id = int(ids[part.cell]) if part.cell >= 0 else -1
-        rgba = SKELETON_COLOR if part.cell < 0 else (*(colors[part.cell] / 255.0), 1.0)
+        cell = dec.source_cell(part.cell)   # in tess (cells may have merged)
+        cell_id = int(ids[cell]) if cell >= 0 else -1
+        rgba = SKELETON_COLOR if cell < 0 else (*(colors[cell] / 255.0), 1.0)
         layer = _add_part_layer(ms, part, cell_id, rgba, matrix)
         made.append({"name": part.name, "layer": layer, "cell_id": cell_id})
     _PART_LAYERS.setdefault(ms, {})[source] = [m["layer"] for m in made]

@@ -118,7 +118,7 @@ def fabricate(ms, *, border=4.0, shell=1.0, steps=2, rise=1.0, inlay=1.5, cleara
     _drop_parts(ms, source, _PART_LAYERS)
     made = []
     for part, kind, row in zip(fab.parts, fab.kinds, part_rows(fab)):
-        cell_id = int(ids[part.cell]) if part.cell >= 0 else -1
+        cell_id = int(ids[dec.source_cell(part.cell)]) if part.cell >= 0 else -1
         rgba = (*(np.asarray(KIND_COLORS[kind], dtype=np.float64) / 255.0), 1.0)
         layer = _add_part_layer(ms, part, cell_id, rgba, matrix)
         entry = {"name": part.name, "label": row["label"], "kind": kind, "layer": layer, "cell": int(part.cell),

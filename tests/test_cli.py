@@ -318,10 +318,12 @@ def test_error_cell_count(meshes, tmp_path, cells, words):
     assert words in msg and str(cells) in msg
 
 
-def test_error_fewer_cells_than_components(meshes, tmp_path):
-    msg = error_line(*run_cli(["tessellate", meshes["two"], "--cells", 1, "--backend", "numpy",
-                               "-o", tmp_path / "o.ply"])[::2])
-    assert "2 connected components" in msg
+def test_fewer_cells_than_components_gives_each_one_a_cell(meshes, tmp_path, caplog):
+    with caplog.at_level("WARNING", logger="tessera"):
+        rc, out, err = run_cli(["tessellate", meshes["two"], "--cells", 1, "--backend", "numpy", "--json",
+                                "-o", tmp_path / "o.ply"])
+    assert rc == 0, err
+    assert json.loads(out)["cells"] == 2 and "each piece gets one cell" in caplog.text
 
 
 def test_error_bad_units(meshes, tmp_path):

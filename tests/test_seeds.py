@@ -103,17 +103,35 @@ def test_random_seeds_follow_vertex_area():
     assert abs(hit - area_share) < 0.06, f"{hit:.3f} of seeds on the coarse part, area share {area_share:.3f}"
 
 
-def test_fewer_cells_than_components_is_a_parameter_error(two_spheres):
-    from core.errors import ParameterError, TesseraError
+def test_fewer_cells_than_components_gives_each_component_one(two_spheres, caplog):
     from core.seeds import random_seeds, voxel_seeds
 
     v, mass, comp = two_spheres
-    with pytest.raises(ParameterError, match=r"--cells 1 is fewer than the mesh's 2 connected components") as info:
-        random_seeds(mass, comp, 1, seed=0)
-    assert "at least 2" in str(info.value)
-    assert isinstance(info.value, TesseraError)
-    with pytest.raises(ParameterError, match="connected components"):
-        voxel_seeds(v, mass, comp, 1)
+    with caplog.at_level("WARNING", logger="tessera"):
+        seeds = random_seeds(mass, comp, 1, seed=0)
+    assert sorted(comp[seeds].tolist()) == [0, 1]
+    assert "fewer than the mesh's 2 separate pieces: each piece gets one cell (2 cells)" in caplog.text
+    assert sorted(comp[voxel_seeds(v, mass, comp, 1)].tolist()) == [0, 1]
+
+
+def test_pieces_too_small_for_a_cell_are_set_aside_closed_ones_kept():
+    import trimesh
+
+    from core.pieces import set_aside_small_pieces
+
+    body = trimesh.creation.icosphere(3, radius=50.0)
+    eye = trimesh.creation.icosphere(1, radius=3.0).apply_translation([0, 0, 60])
+    sheet = trimesh.Trimesh([[100, 0, 0], [104, 0, 0], [100, 4, 0]], [[0, 1, 2]])
+    mesh = trimesh.util.concatenate([body, eye, sheet])
+    v, f, aside = set_aside_small_pieces(mesh.vertices, mesh.faces, cells=30)
+    assert len(f) == len(body.faces) and len(v) == len(body.vertices)
+    assert [e["closed"] for e in sorted(aside.entries, key=lambda e: e["faces"])] == [False, True]
+    assert len(aside.solids) == 1 and len(aside.solids[0][1]) == len(eye.faces)
+    parts = aside.parts()
+    assert parts[0].volume == pytest.approx(eye.volume, rel=1e-6) and parts[0].name == "solid_00"
+    assert "1 closed" in aside.line() and "1 open, dropped" in aside.line()
+    _, f_all, fine = set_aside_small_pieces(mesh.vertices, mesh.faces, cells=1000)   # cells of 16 mm^2: the eye fits
+    assert len(f_all) == len(body.faces) + len(eye.faces) and len(fine.entries) == 1   # the sheet only
 
 
 def test_more_cells_than_a_component_has_vertices(two_spheres):
