@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import subprocess
 import sys
 import tempfile
@@ -25,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-SHARED = ROOT.parent / "shared" / "models"
+SHARED = Path(os.environ.get("TESSERA_SHARED_MODELS", ROOT.parent / "shared" / "models"))
 
 
 def generated_cases(folder: Path) -> dict[str, Path]:
