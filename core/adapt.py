@@ -8,10 +8,11 @@ place only and tries again, until an attempt succeeds:
    short, a shell in pieces or none), the cell's border (its half of the skeleton between it and
    its neighbours) narrows to ``NARROWING`` of its width (for a border that stopped short: to a
    little less than it reached), down to ``MIN_BORDER`` mm;
-2. a cell whose border is already that narrow, and a cell where the surface bends too sharply
-   for the parts (a shell touching the skeleton, a clearance that cannot be kept, a part that is
-   not closed, too little room for the skeleton), merges with its smallest neighbour (the merged
-   cell's border is the default again): the bend then lies under one shell, away from the walls.
+2. a cell whose border is already that narrow, or where the surface bends too sharply for the
+   parts (a shell touching the skeleton, a clearance that cannot be kept, a part that is not
+   closed, too little room), merges with its smallest neighbour when it is small (under
+   ``SMALL_CELL`` of the mean cell area; at most ``MERGE_SHARE`` of the cells merge), and
+   otherwise is *closed*: the whole cell becomes skeleton (the band's full depth), with no shell.
 
 Shells that lack room for their thickness are thinned in place (``parts.shell_parts``), not
 here. Every change is an :class:`Adaptation` in the decomposition's report; cells are named by
@@ -34,7 +35,7 @@ from .tessellation import Tessellation
 MIN_BORDER = 1.2  # mm: the narrowest per-cell border (with a neighbour's, the wall stays >= 1.2 mm; MJF walls >= 0.6)
 NARROWING = 0.7  # share of its width a cell's border keeps per narrowing
 REACHED_SHARE = 0.9  # a border that stopped short narrows to this share of what it reached
-GLOBAL_SHARE = 0.25  # more cells than this share too small for their border: refused as it is (not adapted)
+GLOBAL_SHARE = 0.25  # more cells than this share too small for their border, or closed and merged: refused
 MAX_ROUNDS = 40  # attempts before giving up
 MERGE_SHARE = 0.2  # merges allowed, as a share of the cells: past it the model is refused (too coarse a result)
 SMALL_CELL = 0.5  # a cell below this share of the mean cell area merges rather than narrowing again
@@ -45,7 +46,7 @@ ROOM_KINDS = ("cell_too_small", "border_stopped", "shell_pieces", "no_shell", "e
 class Adaptation:
     """One local change of the design.
 
-    kind : ``border_narrowed``, ``cells_merged`` or ``shell_thinned``
+    kind : ``border_narrowed``, ``cells_merged``, ``cell_closed`` or ``shell_thinned``
     cells : cells of the tessellation given
     where_mm : (x, y, z) mm or None
     change : what was changed, in words; amount_mm : by how much (mm) or None
@@ -78,99 +79,133 @@ def summary_line(adaptations: list[Adaptation] | list[dict], n_cells: int) -> st
             "--strict refuses instead")
 
 
-Attempt = Callable[[Tessellation, dict[int, float]], object]
+Attempt = Callable[[Tessellation, dict[int, float], set[int]], object]
+
+
+class _Design:
+    """The adapted design: the tessellation (through an editor, for merges), each cell's border
+    and the closed cells, all by editor cell id (the index in the tessellation given)."""
+
+    def __init__(self, tess: Tessellation, backend, border: float, per_cell_border) -> None:
+        from .editor import TessellationEditor
+
+        self.editor = TessellationEditor.from_tessellation(tess, backend)
+        self.default = border
+        self.borders = {int(c): float(w) for c, w in (per_cell_border or {}).items()}
+        self.closed: set[int] = set()
+        self.done: list[Adaptation] = []
+        self.current = tess
+        self.cells_given = tess.n_cells
+
+    @property
+    def ids(self) -> list[int]:
+        return self.editor.cell_ids
+
+    def run(self, attempt: Attempt):
+        ids = self.ids
+        return attempt(self.current, {ids.index(c): w for c, w in self.borders.items()},
+                       {ids.index(c) for c in self.closed})
+
+    def width(self, cell: int) -> float:
+        return self.borders.get(cell, self.default)
+
+    def small(self, cell: int) -> bool:
+        return _area(self.editor, cell) < SMALL_CELL * _area(self.editor, None) / len(self.ids)
+
+    def may_merge(self) -> bool:
+        return sum(a.kind == "cells_merged" for a in self.done) < max(2, MERGE_SHARE * self.cells_given)
+
+    def coarse(self) -> bool:
+        """Whether more than GLOBAL_SHARE of the cells given are closed or merged away."""
+        merged = sum(a.kind == "cells_merged" for a in self.done)
+        return len(self.closed) + merged > GLOBAL_SHARE * self.cells_given
+
+    def narrow(self, cell: int, to: float, where, why: str) -> Adaptation:
+        width = self.width(cell)
+        self.borders[cell] = to
+        return self._note(Adaptation("border_narrowed", (cell,), where, f"cell {cell}'s border narrowed from "
+                                     f"{width:.2f} to {to:.2f} mm", width - to, why))
+
+    def merge(self, cell: int, neighbour: int, where, why: str) -> Adaptation:
+        """Merge two neighbouring cells (into the smaller id, with the default border)."""
+        self.editor.merge([cell, neighbour])
+        keep = min(cell, neighbour)
+        for c in (cell, neighbour):
+            self.borders.pop(c, None)
+        self.closed.discard(max(cell, neighbour))
+        self.current = self.editor.to_tessellation()
+        return self._note(Adaptation("cells_merged", (cell, neighbour), where, f"cell {cell} merged with its "
+                                     f"neighbour {neighbour} (into cell {keep})", None, why))
+
+    def close(self, cell: int, where, why: str) -> Adaptation:
+        self.closed.add(cell)
+        return self._note(Adaptation("cell_closed", (cell,), where, f"cell {cell} closed: all skeleton, no shell",
+                                     None, why))
+
+    def _note(self, change: Adaptation) -> Adaptation:
+        self.done.append(change)
+        return change
 
 
 def adapt_until_it_fits(tess: Tessellation, border: float, attempt: Attempt, backend,
                         room: Callable[[Tessellation], np.ndarray], per_cell_border: dict[int, float] | None = None,
                         say: Callable[[str], None] | None = None) -> tuple[object, list[Adaptation], list[int]]:
-    """Run ``attempt(tessellation, per_cell_border)`` until it raises no Misfit, adapting the
-    design after each (see the module doc). ``border`` : the default border width, mm;
-    ``backend`` : the growth backend (named in the merged tessellation); ``room(tessellation)``
+    """Run ``attempt(tessellation, per_cell_border, closed_cells)`` until it raises no Misfit,
+    adapting the design after each (see the module doc). ``border`` : the default border width,
+    mm; ``backend`` : the growth backend (named in the merged tessellation); ``room(tessellation)``
     : (cells,) mm, the widest border each cell has room for (before any attempt, every cell
-    with less room than its border narrows to it at once, or merges).
+    with less room than its border narrows to it at once, or merges, or closes).
 
     Returns what the attempt returned, the adaptations made (in order) and, for each cell of
     the tessellation the attempt succeeded on, its index in ``tess``."""
-    from .editor import TessellationEditor
-
-    editor = TessellationEditor.from_tessellation(tess, backend)
-    borders = {int(c): float(w) for c, w in (per_cell_border or {}).items()}   # by editor cell id
-    widths = np.array([borders.get(c, border) for c in range(tess.n_cells)])
+    design = _Design(tess, backend, border, per_cell_border)
+    widths = np.array([design.width(c) for c in range(tess.n_cells)])
     if np.mean(room(tess) < widths) > GLOBAL_SHARE:   # the parameters do not suit the model: no local matter
-        return attempt(tess, dict(borders)), [], list(range(tess.n_cells))
-    done: list[Adaptation] = []
-    current = _fit_borders(editor, tess, borders, border, room, done)
+        return attempt(tess, dict(design.borders), set()), [], list(range(tess.n_cells))
+    _fit_borders(design, room)
     for _ in range(MAX_ROUNDS):
-        ids = editor.cell_ids
+        ids = design.ids
         try:
-            return attempt(current, {ids.index(c): w for c, w in borders.items()}), done, ids
+            return design.run(attempt), design.done, ids
         except Misfit as misfit:
-            cells = [ids[c] for c in misfit.cells if 0 <= c < len(ids)] or _cells_at(current, ids, misfit.point)
-            if not cells:
-                raise
-            merges = sum(a.kind == "cells_merged" for a in done)
-            change = _adapt(editor, borders, border, cells[0], misfit,
-                            may_merge=merges < max(2, MERGE_SHARE * len(tess.seeds)))
-            if change is None and _smallest_neighbour(editor, cells[0]) is None:
-                seed = current.seeds[ids.index(cells[0])]
-                raise Misfit(f"{misfit} (adapting locally: cell {cells[0]} is a separate piece of the model on its own, "
-                             "with no neighbour to merge with)", "isolated", [ids.index(cells[0])],
-                             current.context.vertices[seed], misfit.value) from misfit
-            if change is None:
-                raise Misfit(f"{misfit} (adapting locally: {_tried(done)}; nothing left to change in cell "
-                             f"{cells[0]}: its border is {MIN_BORDER:g} mm and it has no neighbour to merge with, or "
-                             f"{MERGE_SHARE:.0%} of the cells have merged already)", misfit.kind, misfit.cells,
-                             misfit.point, misfit.value) from misfit
-            done.append(change)
+            cells = [ids[c] for c in misfit.cells if 0 <= c < len(ids)] or _cells_at(design.current, ids, misfit.point)
+            open_cells = [c for c in cells if c not in design.closed]
+            if not open_cells:
+                raise Misfit(f"{misfit} (adapting locally: {_tried(design.done)}; no open cell left to change "
+                             "there)", misfit.kind, misfit.cells, misfit.point, misfit.value) from misfit
+            change = _adapt(design, open_cells[0], misfit)
+            if design.coarse():
+                raise Misfit(f"{misfit} (adapting locally would close or merge more than {GLOBAL_SHARE:.0%} of the "
+                             "cells: these parameters do not suit this model; use a thinner --shell, fewer --steps, "
+                             "fewer cells or a larger model)", misfit.kind, misfit.cells, misfit.point,
+                             misfit.value) from misfit
             if say:
                 say(f"{change.change} ({misfit.kind.replace('_', ' ')})")
-            if change.kind == "cells_merged":
-                current = editor.to_tessellation()
-    raise Misfit(f"no design fits after {MAX_ROUNDS} local adaptations ({_tried(done)}); use fewer cells or a larger "
-                 "model", "cell_too_small")
+    raise Misfit(f"no design fits after {MAX_ROUNDS} local adaptations ({_tried(design.done)}); use fewer cells or a "
+                 "larger model", "cell_too_small")
 
 
-def _fit_borders(editor, tess: Tessellation, borders: dict[int, float], default: float,
-                 room: Callable[[Tessellation], np.ndarray], done: list[Adaptation]) -> Tessellation:
-    """Narrow, before any attempt, every border wider than its cell has room for (at least
-    MIN_BORDER); merge the cells without room for that, smallest first, until all fit."""
-    current = tess
-    for _ in range(len(editor.cell_ids)):
-        ids = editor.cell_ids
-        fits = room(current)
-        short = [(fits[k], c) for k, c in enumerate(ids) if fits[k] < MIN_BORDER]
-        if short:
-            cell = min(short)[1]
-            merges = sum(a.kind == "cells_merged" for a in done)
-            neighbour = _smallest_neighbour(editor, cell) if merges < max(2, MERGE_SHARE * len(tess.seeds)) else None
-            if neighbour is None:
-                break   # the attempt refuses it, naming it
-            done.append(_merge(editor, borders, cell, neighbour, None, f"cell {cell} has room for a border of "
-                               f"{min(short)[0]:.2f} mm only, less than {MIN_BORDER:g} mm"))
-            current = editor.to_tessellation()
+def _fit_borders(design: _Design, room: Callable[[Tessellation], np.ndarray]) -> None:
+    """Before any attempt: narrow every border wider than its cell has room for (to at least
+    MIN_BORDER); a cell without room for that merges (when small) or closes."""
+    fits = room(design.current)
+    for k, c in enumerate(list(design.ids)):
+        if c not in design.ids or c in design.closed:
             continue
-        for k, c in enumerate(ids):
-            width = borders.get(c, default)
-            if fits[k] < width:
-                narrower = max(MIN_BORDER, 0.98 * fits[k])
-                borders[c] = narrower
-                done.append(Adaptation("border_narrowed", (c,), None, f"cell {c}'s border narrowed from {width:.2f} "
-                                       f"to {narrower:.2f} mm", width - narrower,
-                                       f"cell {c} has room for a border of {fits[k]:.2f} mm with the steps under "
-                                       "its shell"))
-        break
-    return current
-
-
-def _merge(editor, borders: dict[int, float], cell: int, neighbour: int, where, why: str) -> Adaptation:
-    """Merge two neighbouring cells (into the smaller id, with the default border)."""
-    editor.merge([cell, neighbour])
-    keep = min(cell, neighbour)
-    for c in (cell, neighbour):   # the merged cell gets the default border again
-        borders.pop(c, None)
-    return Adaptation("cells_merged", (cell, neighbour), where, f"cell {cell} merged with its neighbour {neighbour} "
-                      f"(into cell {keep})", None, why)
+        k = design.ids.index(c)
+        fits_k = fits[k] if len(fits) == len(design.ids) else room(design.current)[k]
+        why = f"cell {c} has room for a border of {fits_k:.2f} mm with the steps under its shell"
+        if fits_k >= design.width(c):
+            continue
+        if fits_k >= MIN_BORDER:
+            design.narrow(c, max(MIN_BORDER, 0.98 * fits_k), None, why)
+            continue
+        neighbour = _smallest_neighbour(design.editor, c) if design.small(c) and design.may_merge() else None
+        if neighbour is not None:
+            design.merge(c, neighbour, None, why)
+            fits = room(design.current)
+        else:
+            design.close(c, None, why)
 
 
 def _tried(done: list[Adaptation]) -> str:
@@ -186,27 +221,22 @@ def _cells_at(tess: Tessellation, ids: list[int], point) -> list[int]:
     return [ids[label]] if label >= 0 else []
 
 
-def _adapt(editor, borders: dict[int, float], default: float, cell: int, misfit: Misfit,
-           may_merge: bool = True) -> Adaptation | None:
-    """Narrow ``cell``'s border or merge it with its smallest neighbour; None when neither can."""
-    width = borders.get(cell, default)
-    where = misfit.point
-    why = str(misfit)
-    small = _area(editor, cell) < SMALL_CELL * _area(editor, None) / len(editor.cell_ids)
-    narrowed = cell in borders and borders[cell] < default
-    if width > MIN_BORDER + 1e-9 and misfit.kind in ROOM_KINDS and not (small and narrowed) \
+def _adapt(design: _Design, cell: int, misfit: Misfit) -> Adaptation:
+    """One step of the ladder for ``cell``: narrow its border (a misfit of room), merge it (a
+    small cell), or close it (all skeleton, no shell)."""
+    width = design.width(cell)
+    where, why = misfit.point, str(misfit)
+    small = design.small(cell)
+    if width > MIN_BORDER + 1e-9 and misfit.kind in ROOM_KINDS \
             and not (small and misfit.kind in ("no_shell", "shell_pieces")):
-        narrower = width * NARROWING
+        narrower = width * NARROWING if misfit.kind not in ("no_shell", "shell_pieces") else MIN_BORDER
         if misfit.kind == "border_stopped" and misfit.value:
             narrower = min(narrower, REACHED_SHARE * misfit.value)
-        narrower = max(MIN_BORDER, narrower)
-        borders[cell] = narrower
-        return Adaptation("border_narrowed", (cell,), where, f"cell {cell}'s border narrowed from {width:.2f} to "
-                          f"{narrower:.2f} mm", width - narrower, why)
-    neighbour = _smallest_neighbour(editor, cell) if may_merge else None
-    if neighbour is None:
-        return None
-    return _merge(editor, borders, cell, neighbour, where, why)
+        return design.narrow(cell, max(MIN_BORDER, narrower), where, why)
+    neighbour = _smallest_neighbour(design.editor, cell) if small and design.may_merge() else None
+    if neighbour is not None:
+        return design.merge(cell, neighbour, where, why)
+    return design.close(cell, where, why)
 
 
 def _area(editor, cell: int | None) -> float:

@@ -117,7 +117,7 @@ class Decomposition:
             "min_gap_mm": self.exact_gap,
             "gap_below_mm": self.gap_below(),
             "gap_below_at_mm": None if self.below_point is None else [float(x) for x in self.below_point],
-            "border_width_mm": {"min": float(self.retraction.width.min()), "max": float(self.retraction.width.max())},
+            "border_width_mm": _width_range(self.retraction.width),
             "steps_left_out": self.steps_left_out(),
             "narrow_steps_mm": {str(c): float(w) for c, w in enumerate(self.inlays if self.inlays is not None else [])
                                 if w < self.params.inlay - 1e-9},
@@ -131,6 +131,12 @@ class Decomposition:
             "parts": [part_entry(p) for p in self.parts],
             "timings_s": dict(self.timings),
         }
+
+
+def _width_range(width: np.ndarray) -> dict:
+    """min and max border width (mm) of the cells that retracted (closed cells did not)."""
+    w = width[np.isfinite(width)]
+    return {"min": float(w.min()) if len(w) else 0.0, "max": float(w.max()) if len(w) else 0.0}
 
 
 MOULD_NOT_HELD = ("no steps (the mould variant): nothing in these parts holds the shells in the skeleton; "
@@ -155,7 +161,8 @@ def part_entry(part: Part) -> dict:
             "watertight": bool(ok), "genus": int(man.genus()) if ok else -1}
 
 
-def check_room(tess: Tessellation, params: DecomposeParams, per_cell_border: dict[int, float] | None = None) -> None:
+def check_room(tess: Tessellation, params: DecomposeParams, per_cell_border: dict[int, float] | None = None,
+               closed=()) -> None:
     """Refuse, before any work, borders and steps that leave a cell no shell or no opening.
 
     A cell's depth is the largest distance from its border to a point inside it; it must hold half
@@ -174,6 +181,7 @@ def check_room(tess: Tessellation, params: DecomposeParams, per_cell_border: dic
         widths[int(c)] = float(w)
     depth, reach = room_in_cells(tess, params)
     need = widths / 2 + reach + MIN_OPENING
+    need[list(closed)] = 0.0   # closed cells (all skeleton) need no room
     short = np.flatnonzero(depth < need)
     if len(short):
         c = int(short[np.argmin(depth[short] - need[short])])
@@ -220,11 +228,11 @@ def decompose(tess: Tessellation, params: DecomposeParams | None = None, backend
         thinned: list[dict] = []
         used: dict[int, float] = {}   # the borders of the last attempt (by cell index)
 
-        def attempt(current: Tessellation, borders: dict[int, float]) -> Decomposition:
+        def attempt(current: Tessellation, borders: dict[int, float], closed: set[int]) -> Decomposition:
             thinned.clear()
             used.clear()
             used.update(borders)
-            return _decompose_measured(current, params, backend, borders, say, thinned)
+            return _decompose_measured(current, params, backend, borders, say, thinned, closed)
 
         def room(current: Tessellation) -> np.ndarray:
             depth, reach = room_in_cells(current, params)
@@ -242,7 +250,7 @@ def decompose(tess: Tessellation, params: DecomposeParams | None = None, backend
         for c, w in used.items():
             wanted[c] = w
         reached = dec.retraction.width
-        for k in np.flatnonzero(reached < MIN_REACHED * wanted - 1e-9):
+        for k in np.flatnonzero((reached < MIN_REACHED * wanted - 1e-9) & np.isfinite(reached)):
             adaptations.append(Adaptation("border_narrowed", (ids[k],), None,
                                           f"cell {ids[k]}'s border narrowed from {wanted[k]:.2f} to {reached[k]:.2f} mm "
                                           "where it stopped", float(wanted[k] - reached[k]),
@@ -253,7 +261,7 @@ def decompose(tess: Tessellation, params: DecomposeParams | None = None, backend
 
 def _decompose_measured(tess: Tessellation, params: DecomposeParams, backend,
                         per_cell_border: dict[int, float] | None, say: Progress,
-                        thinned: list[dict] | None = None) -> Decomposition:
+                        thinned: list[dict] | None = None, closed=()) -> Decomposition:
     timings: dict[str, float] = {}
     clock = time.perf_counter()
 
@@ -263,14 +271,14 @@ def _decompose_measured(tess: Tessellation, params: DecomposeParams, backend,
         timings[stage] = timings.get(stage, 0.0) + now - clock
         clock = now
 
-    check_room(tess, params, per_cell_border)
+    check_room(tess, params, per_cell_border, closed)
     lap("check")
     say(0.05, "retracting the borders")
     retraction = retract(tess, backend, params.border, per_cell_border,
-                         shortest=None if thinned is None else SHORTEST_BORDER)
+                         shortest=None if thinned is None else SHORTEST_BORDER, closed=closed)
     lap("retraction")
     say(0.35, "cutting the inlay layout")
-    steps, inlays, floored = _steps_layout(tess, retraction, params)
+    steps, inlays, floored = _steps_layout(tess, retraction, params, closed)
     margin, crowded, miter, moved = None, None, None, None
     for final in range(FINAL_ROUNDS + 1):
         layout, offset, gap, margin = _layout_with_clearance(steps, params, inlays, floored, margin, moved)
@@ -292,7 +300,7 @@ def _decompose_measured(tess: Tessellation, params: DecomposeParams, backend,
         margin.add(moved, FINAL_GAIN * (params.clearance - walls.gap[short]) + 2 * TARGET_SLACK)
     _refuse_short(walls, params, floor=FLOOR_SHARE * params.clearance)  # a little short: reported, not refused
     say(0.8, "building the shells")
-    shells = shell_parts(layout, params, tess.n_cells, thinned)
+    shells = shell_parts(layout, params, tess.n_cells, thinned, closed)
     lap("shells")
     side_point = walls.points[int(np.argmin(walls.gap))] if len(walls.gap) else None
     frame = whole.manifold()
@@ -357,7 +365,7 @@ def _fit_steps(layout: InlayLayout, params: DecomposeParams, crowded: np.ndarray
     return layout, below, fails
 
 
-def _steps_layout(tess: Tessellation, retraction: Retraction, params: DecomposeParams
+def _steps_layout(tess: Tessellation, retraction: Retraction, params: DecomposeParams, closed=()
                   ) -> tuple[InlayLayout, np.ndarray, np.ndarray]:
     """The growth mesh cut at the retracted border and the steps' offsets, its offset directions
     aligned to the border and lengthened to the true shell depth; each cell's step inlay (cells,)
@@ -377,6 +385,7 @@ def _steps_layout(tess: Tessellation, retraction: Retraction, params: DecomposeP
         k = params.n_steps
         depth = np.zeros(tess.n_cells)
         np.maximum.at(depth, layout.vertex_cell, layout.distance)
+        depth[list(closed)] = np.inf   # all band: no steps to fit
         inlays = np.minimum(inlays, (depth - MIN_OPENING) / k)
         floored = inlays < start + MIN_UNDER_SHELL
         if k > 1:  # the steps above the floor share what the floor leaves

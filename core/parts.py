@@ -207,12 +207,13 @@ MIN_SHELL = 0.6  # mm: the thinnest printable shell (MJF PA12 walls >= 0.6 mm) a
 
 
 def shell_parts(layout: InlayLayout, params: DecomposeParams, n_cells: int,
-                thinned: list[dict] | None = None) -> list[Part]:
+                thinned: list[dict] | None = None, closed=()) -> list[Part]:
     """One closed shell per cell: its patch beyond the clearance, from the surface down to the shell thickness.
 
     thinned : None refuses a shell where the surface leaves less room than its thickness; a list
         thins the shell there instead (to 0.95 of the room, down to MIN_SHELL mm: the gap under
-        it grows by as much) and gets one entry per thinned shell (cell, where_mm, thickness_mm)."""
+        it grows by as much) and gets one entry per thinned shell (cell, where_mm, thickness_mm).
+    closed : cells that are all skeleton: they have no shell."""
     rows = np.flatnonzero(layout.beyond[:, 0])
     faces = layout.faces[rows]
     cells = layout.cell[rows]
@@ -224,7 +225,7 @@ def shell_parts(layout: InlayLayout, params: DecomposeParams, n_cells: int,
             raise Misfit(f"cell {cell}'s shell came out in several pieces; use a narrower border or fewer cells",
                          "shell_pieces", [cell])
         owner[cell] = k
-    missing = sorted(set(range(n_cells)) - set(owner))
+    missing = sorted(set(range(n_cells)) - set(owner) - set(closed))
     if missing:
         raise Misfit(f"cells {missing[:5]} have no shell left inside the border; use a narrower border", "no_shell",
                      missing)
@@ -233,7 +234,7 @@ def shell_parts(layout: InlayLayout, params: DecomposeParams, n_cells: int,
     if thinned is not None:   # thinner where the room is short, never below MIN_SHELL (then refused below)
         depth = np.clip(0.95 * layout.limit, MIN_SHELL, params.shell)
         bottom = layout.directions * depth[:, None]
-    for cell in range(n_cells):
+    for cell in sorted(owner):
         mine = piece == owner[cell]
         keep = np.zeros(len(layout.faces), dtype=bool)
         keep[rows[mine]] = True

@@ -85,12 +85,13 @@ def deepest_vertices(tess: Tessellation, distance: np.ndarray) -> np.ndarray:
 
 
 def retract(tess: Tessellation, backend, width: float, per_cell: dict[int, float] | None = None,
-            max_steps: int = 20000, shortest: float | None = None) -> Retraction:
+            max_steps: int = 20000, shortest: float | None = None, closed=()) -> Retraction:
     """Retract every border by ``width / 2`` (mm) on each side; per_cell overrides a cell's width.
 
     A border that stops short keeps what it reached when that is MIN_REACHED of its width, or
     (``shortest``, mm, when given) at least ``shortest``: the border then narrows there
-    (``Retraction.width`` says how far each got); shorter ones are refused.
+    (``Retraction.width`` says how far each got); shorter ones are refused. ``closed`` cells
+    do not retract: the whole cell joins the band (a closed piece of skeleton, no shell).
 
     Raises ParameterError before any work when a width is not positive or is wider than a cell
     can give (its centre lies nearer its border than half the width).
@@ -104,7 +105,8 @@ def retract(tess: Tessellation, backend, width: float, per_cell: dict[int, float
         raise ParameterError(f"--border must be > 0 mm, got {widths[~(widths > 0)][0] if (widths <= 0).any() else width}")
     dist = border_distance(tess)
     depth = cell_depth(tess, dist)
-    too_wide = np.flatnonzero(widths / 2 >= 0.8 * depth)
+    closed = np.asarray(sorted(int(c) for c in closed), dtype=np.int64)
+    too_wide = np.flatnonzero((widths / 2 >= 0.8 * depth) & ~np.isin(np.arange(tess.n_cells), closed))
     if len(too_wide):
         c = int(too_wide[0])
         raise Misfit(f"border {widths[c]:g} mm is too wide for cell {c}: its centre is only {depth[c]:.2f} mm "
@@ -130,6 +132,7 @@ def retract(tess: Tessellation, backend, width: float, per_cell: dict[int, float
     # border than the retreat (random seeds crowded by a neighbour) and would pin the border
     pins = Pins.from_seeds(deepest_vertices(tess, dist))
     frozen = np.zeros(tess.n_cells, dtype=bool)
+    frozen[closed] = True
     reached = np.zeros(tess.n_cells)
     best = np.zeros(tess.n_cells)
     last_gain = np.zeros(tess.n_cells, dtype=np.int64)
@@ -157,6 +160,11 @@ def retract(tess: Tessellation, backend, width: float, per_cell: dict[int, float
         done |= stalled
         reached[done] = 2 * np.minimum(retreat[done], widths[done] / 2 + 10.0)
         frozen |= done
+    if len(closed):   # a closed cell is band through and through
+        gone = np.isin(tess.labels, closed)
+        st.vals[gone] = 0.0
+        st.base[gone] = 1.0
+        reached[closed] = np.inf
     return Retraction(st, reached, steps)
 
 

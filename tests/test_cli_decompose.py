@@ -1,6 +1,7 @@
 """`tessera decompose`: parts on disk, closed and manifold, with a report; bad input refused early."""
 
 import json
+import re
 import logging
 
 import pytest
@@ -73,7 +74,14 @@ def test_bad_parameters_fail_before_work(tmp_path):
         assert not (tmp_path / "x").exists()
 
 
-def test_a_model_too_curved_for_the_skeleton_is_refused_with_the_place(tmp_path):
-    code, _, stderr = run_cli(["-q", "decompose", "default", "--size", "30", "--cells", "8", "--shell", "3",
-                               "--backend", "numpy", "-o", str(tmp_path / "y")])
-    assert code == 2 and "mm" in stderr, stderr
+def test_a_model_too_curved_for_the_skeleton_is_adapted_or_with_strict_refused_with_the_place(tmp_path):
+    args = ["-q", "decompose", "default", "--size", "30", "--cells", "8", "--shell", "3", "--backend", "numpy"]
+    code, _, stderr = run_cli(args + ["--strict", "-o", str(tmp_path / "y")])
+    assert code == 2 and re.search(r"(at|in) \(.*\) mm.*(too curved|too sharply)", stderr), stderr
+    code, out, stderr = run_cli(args + ["--json", "-o", str(tmp_path / "z")])
+    assert code == 0, stderr
+    report = json.loads(out)
+    closed = [a for a in report["adaptations"] if a["kind"] == "cell_closed"]
+    assert closed and closed[0]["where_mm"] and re.search("too curved|too sharply", closed[0]["why"])
+    assert len([p for p in report["parts"] if p["kind"] == "shell"]) == 8 - len(closed)
+    assert all(p["watertight"] for p in report["parts"])

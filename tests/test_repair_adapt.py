@@ -144,7 +144,9 @@ def test_default_adapts_where_the_cell_is_crowded_and_keeps_the_rest(crowded):
     touched = set(report["adapted_cells"])
     assert 0 < len(touched) <= 0.2 * tess.n_cells
     for a in report["adaptations"]:
-        assert a["kind"] in ("border_narrowed", "cells_merged", "shell_thinned") and a["why"] and a["change"]
+        assert a["kind"] in ("border_narrowed", "cells_merged", "cell_closed", "shell_thinned") and a["why"] and a["change"]
     assert all(p["watertight"] for p in report["parts"])
-    assert len(dec.shells) == dec.tessellation.n_cells == len(report["source_cells"])
+    closed = {c for a in report["adaptations"] if a["kind"] == "cell_closed" for c in a["cells"]}
+    assert len(dec.shells) + len(closed) == dec.tessellation.n_cells == len(report["source_cells"])
+    assert {dec.source_cell(s.cell) for s in dec.shells}.isdisjoint(closed)
     assert report["min_gap_mm"] >= 0.5 * dec.params.clearance
