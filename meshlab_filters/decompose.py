@@ -48,9 +48,11 @@ _PART_LAYERS: "weakref.WeakKeyDictionary[pymeshlab.MeshSet, dict[int, list[int]]
     Param("mould", "bool", "no steps: the mould-like variant (fabricate holds its shells by snaps on their sides)"),
     Param("backend", "str", "compute backend of the border retraction ('auto': OpenCL when a device works, "
           "else numpy)", choices=BACKENDS),
+    Param("strict", "bool", "refuse where one place lacks room instead of adapting the design there (the "
+          "report's 'adaptations' lists each local change)"),
 )
 def decompose(ms, *, border=4.0, shell=1.0, steps=2, rise=1.0, inlay=1.5, clearance=0.4, mould=False,
-              backend="auto") -> dict:
+              backend="auto", strict=False) -> dict:
     """Decompose the current Tessera layer's tessellation; returns ``tessera decompose --json``'s
     report (without file paths) plus ``layer`` (the Tessera layer, still current) and
     ``part_layers`` ([{"name", "layer", "cell_id"}, ...], in the report's ``parts`` order)."""
@@ -64,7 +66,7 @@ def decompose(ms, *, border=4.0, shell=1.0, steps=2, rise=1.0, inlay=1.5, cleara
     editor = session_of(ms, source).editor
     tess = editor.to_tessellation()
     try:
-        dec = _core_decompose(tess, params, engine)
+        dec = _core_decompose(tess, params, engine, strict=strict)
         report = dec.report()  # before touching the MeshSet: a failure leaves it as it was
     except ParameterError as exc:  # cells too small for the border and steps
         raise _parameter_error(exc) from exc

@@ -69,8 +69,14 @@ PROPERTIES = (
                  "Gap between a shell and the skeleton, sideways and below", 0.4),
     PropertySpec("App::PropertyBool", "Mould", GROUP,
                  "Mould-like variant: no steps; the fabrication holds the shells by snaps on their sides", False),
+    PropertySpec("App::PropertyBool", "Strict", GROUP,
+                 "Refuse the model where one place lacks room, instead of adapting the design there "
+                 "(narrower border, merged or closed cells, thinner shell; listed in Adaptations)", False),
     PropertySpec("App::PropertyString", "Status", RESULT_GROUP,
                  "Outcome of the last recompute", "", mode=READ_ONLY, output=True),
+    PropertySpec("App::PropertyStringList", "Adaptations", RESULT_GROUP,
+                 "Where the design was changed locally to fit, and why (one line each; also in Report)", [],
+                 mode=READ_ONLY, output=True),
     PropertySpec("App::PropertyInteger", "ShellCount", RESULT_GROUP, "Number of shells", 0,
                  mode=READ_ONLY, output=True),
     PropertySpec("App::PropertyInteger", "SkeletonCount", RESULT_GROUP,
@@ -359,7 +365,8 @@ def input_hash(obj) -> str:
 
     tess = upstream(obj)
     payload = {"v": _HASH_VERSION, "tess": file_digest(tess.TessFile),
-               "backend": str(tess.Backend), "params": asdict(decompose_params(obj))}
+               "backend": str(tess.Backend), "params": asdict(decompose_params(obj)),
+               "strict": bool(getattr(obj, "Strict", False))}
     return hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()
 
 
@@ -450,7 +457,8 @@ class Decomposition(CachedStage):
         tess = tess_obj.Proxy.editor(tess_obj).to_tessellation()
         t0 = time.perf_counter()
         with StageProgress(f"Tessera: decomposing {tess_obj.Label}") as progress:
-            dec = decompose(tess, params, get_backend(str(tess_obj.Backend)), progress=progress)
+            dec = decompose(tess, params, get_backend(str(tess_obj.Backend)), progress=progress,
+                            strict=bool(getattr(obj, "Strict", False)))
         obj.Runs = obj.Runs + 1
         self._core = (key, dec)
         if publish_results:
@@ -493,6 +501,7 @@ def publish(obj, dec, seconds: float) -> None:
     obj.Report = json.dumps(report, default=float)
     obj.Seconds = float(seconds)
     obj.Status = ok_status(obj) + f", in {seconds:.1f} s"
+    obj.Adaptations = [f"{a.change} ({a.why})" for a in dec.adaptations]
     if dec.adaptations:   # listed one by one in Report's "adaptations"
         from core.adapt import summary_line
 
