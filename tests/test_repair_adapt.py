@@ -150,3 +150,28 @@ def test_default_adapts_where_the_cell_is_crowded_and_keeps_the_rest(crowded):
     assert len(dec.shells) + len(closed) == dec.tessellation.n_cells == len(report["source_cells"])
     assert {dec.source_cell(s.cell) for s in dec.shells}.isdisjoint(closed)
     assert report["min_gap_mm"] >= 0.5 * dec.params.clearance
+
+
+def test_shells_thin_where_the_room_is_short_and_strict_refuses(crowded):
+    from dataclasses import replace
+
+    from core.decompose import decompose
+    from core.parts import MIN_SHELL, shell_parts
+
+    tess, backend = crowded
+    dec = decompose(tess, backend=backend)
+    closed = {dec.source_cells.index(c) for a in dec.adaptations if a.kind == "cell_closed" for c in a.cells}
+    room = 0.8   # mm: less than the 1 mm shell, more than MIN_SHELL / 0.95
+    layout = replace(dec.layout, limit=np.minimum(dec.layout.limit, room))
+    thinned: list[dict] = []
+    shells = shell_parts(layout, dec.params, dec.tessellation.n_cells, thinned, closed)
+    assert len(thinned) == len(shells) and all(t["thickness_mm"] == pytest.approx(0.95 * room) for t in thinned)
+    for part in shells:
+        assert part.manifold().status().name == "NoError"
+        assert part.volume < next(s.volume for s in dec.shells if s.cell == part.cell)   # thinner than before
+    with pytest.raises(Misfit, match="too curved or too thin"):
+        shell_parts(layout, dec.params, dec.tessellation.n_cells, None, closed)
+    too_thin = replace(dec.layout, limit=np.minimum(dec.layout.limit, 0.5 * MIN_SHELL))
+    with pytest.raises(Misfit, match="too curved or too thin") as err:
+        shell_parts(too_thin, dec.params, dec.tessellation.n_cells, [], closed)
+    assert err.value.kind == "too_curved" and err.value.point is not None
