@@ -8,7 +8,7 @@ as a user runs it (one process per run, with a time limit). Per run: outcome (ok
 why), adaptations by kind, parts, watertight parts, the smallest measured gap, seconds.
 
     .venv/bin/python -m bench.bench_corpus [--sizes 100 150 250] [--cells 20 60]
-                                           [--fabricate] [--timeout 900] [--json OUT.json]
+                                           [--fabricate] [--strict] [--timeout 900] [--json OUT.json]
 """
 
 from __future__ import annotations
@@ -65,10 +65,11 @@ def real_models() -> dict[str, Path]:
     return {p.stem: p for p in files}
 
 
-def run_one(command: str, mesh: Path, size: float, cells: int, out: Path, timeout: float) -> dict:
+def run_one(command: str, mesh: Path, size: float, cells: int, out: Path, timeout: float, extra=()) -> dict:
     """One CLI run; its outcome and the numbers of its report."""
     exe = Path(sys.executable).with_name("tessera")
-    args = [str(exe), command, str(mesh), "--size", f"{size:g}", "--cells", str(cells), "-o", str(out), "--json", "-q"]
+    args = [str(exe), command, str(mesh), "--size", f"{size:g}", "--cells", str(cells), "-o", str(out), "--json", "-q",
+            *extra]
     start = time.perf_counter()
     try:
         proc = subprocess.run(args, capture_output=True, text=True, timeout=timeout)
@@ -102,6 +103,8 @@ def main(argv=None) -> int:
     ap.add_argument("--models", nargs="*", help="only these models (names)")
     ap.add_argument("--timeout", type=float, default=900.0)
     ap.add_argument("--json", help="write every run's entry here")
+    ap.add_argument("--strict", action="store_true", help="refuse on the first misfit (the behaviour before local "
+                                                          "adaptation), for comparison")
     args = ap.parse_args(argv)
     with tempfile.TemporaryDirectory(prefix="tessera-corpus-") as tmp:
         tmp = Path(tmp)
@@ -113,7 +116,8 @@ def main(argv=None) -> int:
             plan += [("fabricate", m, s, 40) for m in models for s in (150.0, 250.0)]
         rows = []
         for k, (command, name, size, cells) in enumerate(plan):
-            entry = run_one(command, models[name], size, cells, tmp / f"run{k}", args.timeout)
+            entry = run_one(command, models[name], size, cells, tmp / f"run{k}", args.timeout,
+                            ["--strict"] if args.strict else [])
             entry.update({"command": command, "model": name, "size_mm": size, "cells_asked": cells})
             rows.append(entry)
             print(json.dumps(entry), flush=True)
