@@ -212,13 +212,19 @@ def _tried(done: list[Adaptation]) -> str:
     return f"{len(done)} changes made before" if done else "no change made before"
 
 
+NEAR_VERTICES = 64  # growth-mesh vertices searched around a misfit's place for the cells there
+
+
 def _cells_at(tess: Tessellation, ids: list[int], point) -> list[int]:
-    """The cell (editor id) at the growth-mesh vertex nearest ``point`` (mm), or none."""
+    """The cells (editor ids) around ``point`` (mm), nearest first: those of the growth-mesh
+    vertices nearest it (a place on a closed cell's skeleton names the open cells beside it too)."""
     if point is None:
         return []
-    _, v = cKDTree(tess.context.vertices).query(np.asarray(point, dtype=float))
-    label = int(tess.labels[int(v)])
-    return [ids[label]] if label >= 0 else []
+    k = min(NEAR_VERTICES, len(tess.context.vertices))
+    _, near = cKDTree(tess.context.vertices).query(np.asarray(point, dtype=float), k=k)
+    labels = tess.labels[np.atleast_1d(near)]
+    order = [int(c) for c in dict.fromkeys(labels.tolist()) if c >= 0]
+    return [ids[c] for c in order]
 
 
 def _adapt(design: _Design, cell: int, misfit: Misfit) -> Adaptation:
