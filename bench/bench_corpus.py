@@ -95,6 +95,31 @@ def run_one(command: str, mesh: Path, size: float, cells: int, out: Path, timeou
     return entry
 
 
+def table(rows: list[dict]) -> str:
+    """A markdown table: a model a row, a size and cell count a column; then the totals."""
+    columns = list(dict.fromkeys((r["command"], r["size_mm"], r["cells_asked"]) for r in rows))
+    models = list(dict.fromkeys(r["model"] for r in rows))
+    at = {(r["model"], r["command"], r["size_mm"], r["cells_asked"]): r for r in rows}
+    head = " | ".join(f"{c} {s:g} mm / {n}" for c, s, n in columns)
+    lines = [f"| model | {head} |", "|---|" + "---|" * len(columns)]
+    for m in models:
+        cells = []
+        for c, s, n in columns:
+            r = at.get((m, c, s, n))
+            if r is None:
+                cells.append("")
+            elif r["outcome"] == "ok":
+                kinds = ", ".join(f"{k.replace('_', ' ')} {v}" for k, v in sorted(r["adaptations"].items()))
+                closed = f", {r['watertight_parts']}/{r['parts']} parts closed" if "watertight_parts" in r else ""
+                cells.append(f"ok: {r['adapted_cells']}/{r['cells']} cells adapted ({kinds or 'none'}){closed}, "
+                             f"gap {r['min_gap_mm']:.2f} mm, {r['seconds']:.0f} s")
+            else:
+                reason = r["reason"].replace("tessera: error: ", "")
+                cells.append(f"**{r['outcome']}**: {reason[:110]}{'...' if len(reason) > 110 else ''}")
+        lines.append(f"| {m} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", type=float, nargs="+", default=[100.0, 150.0, 250.0])
@@ -105,7 +130,11 @@ def main(argv=None) -> int:
     ap.add_argument("--json", help="write every run's entry here")
     ap.add_argument("--strict", action="store_true", help="refuse on the first misfit (the behaviour before local "
                                                           "adaptation), for comparison")
+    ap.add_argument("--table-from", help="print the markdown table of a --json file written before, and stop")
     args = ap.parse_args(argv)
+    if args.table_from:
+        print(table(json.loads(Path(args.table_from).read_text())))
+        return 0
     with tempfile.TemporaryDirectory(prefix="tessera-corpus-") as tmp:
         tmp = Path(tmp)
         models = {**real_models(), **generated_cases(tmp)}
@@ -131,6 +160,7 @@ def main(argv=None) -> int:
               f"median {100 * float(np.median(share)) if share else 0:.0f}%", flush=True)
     if args.json:
         Path(args.json).write_text(json.dumps(rows, indent=1))
+    print(table(rows))
     return 0
 
 
