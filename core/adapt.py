@@ -46,7 +46,7 @@ ROOM_KINDS = ("cell_too_small", "border_stopped", "shell_pieces", "no_shell", "e
 class Adaptation:
     """One local change of the design.
 
-    kind : ``border_narrowed``, ``cells_merged``, ``cell_closed`` or ``shell_thinned``
+    kind : ``border_narrowed``, ``cells_merged``, ``cell_closed``, ``shell_thinned`` or ``shell_overhangs``
     cells : cells of the tessellation given
     where_mm : (x, y, z) mm or None
     change : what was changed, in words; amount_mm : by how much (mm) or None

@@ -33,6 +33,7 @@ FINAL_ROUNDS = 2  # rounds of moving the shells' edge after measuring it against
 FINAL_GAIN = 1.5  # times the shortfall that such a round moves the edge (2 overshot at the bunny's ear: 0.38, then 0.37 mm)
 KEEP_UNDER_STEP = 0.5  # share of a step's rise the skeleton keeps under the step below a shell, where room is short
 SHORTEST_BORDER = 1.2  # mm: adapting, a border that stops short is kept down to this width (narrower: the cell merges)
+MAX_OVERHANG = 0.5  # adapting, a shell's edge may pass its deepest step along this share of its rim at most
 FLOOR_SHARE = 0.5  # a finished side gap below this share of the clearance is refused; above, reported
 
 
@@ -226,13 +227,14 @@ def decompose(tess: Tessellation, params: DecomposeParams | None = None, backend
         if strict:
             return _decompose_measured(tess, params, backend, per_cell_border, say)
         thinned: list[dict] = []
+        overhang: list[dict] = []
         used: dict[int, float] = {}   # the borders of the last attempt (by cell index)
 
         def attempt(current: Tessellation, borders: dict[int, float], closed: set[int]) -> Decomposition:
             thinned.clear()
             used.clear()
             used.update(borders)
-            return _decompose_measured(current, params, backend, borders, say, thinned, closed)
+            return _decompose_measured(current, params, backend, borders, say, thinned, closed, overhang)
 
         def room(current: Tessellation) -> np.ndarray:
             depth, reach = room_in_cells(current, params)
@@ -246,6 +248,12 @@ def decompose(tess: Tessellation, params: DecomposeParams | None = None, backend
                                           f"{t['vertices']} vertices (the gap under it grows by as much)",
                                           params.shell - t["thickness_mm"],
                                           f"the surface leaves less room than {params.shell:g} mm there"))
+        for o in overhang:
+            adaptations.append(Adaptation("shell_overhangs", (ids[o["cell"]],), tuple(o["where_mm"]),
+                                          f"cell {ids[o['cell']]}'s shell reaches past its deepest step along "
+                                          f"{100 * o['share']:.0f}% of its rim (by up to {o['over_mm']:.2f} mm); it "
+                                          "rests on the steps along the rest", o["over_mm"],
+                                          "keeping the clearance moved the shell's edge past the steps there"))
         wanted = np.full(dec.tessellation.n_cells, params.border)
         for c, w in used.items():
             wanted[c] = w
@@ -261,7 +269,8 @@ def decompose(tess: Tessellation, params: DecomposeParams | None = None, backend
 
 def _decompose_measured(tess: Tessellation, params: DecomposeParams, backend,
                         per_cell_border: dict[int, float] | None, say: Progress,
-                        thinned: list[dict] | None = None, closed=()) -> Decomposition:
+                        thinned: list[dict] | None = None, closed=(), overhang: list[dict] | None = None
+                        ) -> Decomposition:
     timings: dict[str, float] = {}
     clock = time.perf_counter()
 
@@ -281,7 +290,7 @@ def _decompose_measured(tess: Tessellation, params: DecomposeParams, backend,
     steps, inlays, floored = _steps_layout(tess, retraction, params, closed)
     margin, crowded, miter, moved = None, None, None, None
     for final in range(FINAL_ROUNDS + 1):
-        layout, offset, gap, margin = _layout_with_clearance(steps, params, inlays, floored, margin, moved)
+        layout, offset, gap, margin = _layout_with_clearance(steps, params, inlays, floored, margin, moved, overhang)
         layout, below, crowded = _fit_steps(layout, params, crowded, miter)
         shared = len(steps.vertices)  # the vertices every round's cut keeps (with their numbers)
         crowded = None if crowded is None else crowded[:shared]
@@ -413,12 +422,15 @@ FLOOR_SCALE = 1e6  # the factor on a floored cell's deepest offset (beyond any p
 
 
 def _layout_with_clearance(steps: InlayLayout, params: DecomposeParams, inlays: np.ndarray, floored: np.ndarray,
-                           margin: LocalMargin | None = None, moved: np.ndarray | None = None
-                           ) -> tuple[InlayLayout, float, float, LocalMargin]:
+                           margin: LocalMargin | None = None, moved: np.ndarray | None = None,
+                           overhang: list[dict] | None = None) -> tuple[InlayLayout, float, float, LocalMargin]:
     """Cut the shells' edge into the steps' layout with its clearance (``core.clearance``),
     starting from ``margin`` (whose last addition moved the rim near the sites ``moved``). Returns the layout (shells' column first), the largest shell
     offset used (mm), the smallest gap measured between shells and skeleton wall (mm) and the
-    margin; a gap that stays short of the clearance is refused, saying where."""
+    margin; a gap that stays short of the clearance is refused, saying where. A shells' edge past
+    the deepest step is refused too, or (``overhang``, a list, when adapting) accepted in a cell
+    where it is past along at most MAX_OVERHANG of the rim (the shell rests on the steps along
+    the rest), one entry per such cell (cell, share, where_mm, over_mm)."""
     start = params.offsets()[0]
     layout, gaps, margin = cut_shells_with_clearance(steps, params.clearance, params.shell, start, margin=margin,
                                                      moved=moved, bottom=params.depth)
@@ -430,6 +442,17 @@ def _layout_with_clearance(steps: InlayLayout, params: DecomposeParams, inlays: 
     if params.n_steps and len(rim):
         reach = np.where(floored, np.inf, params.n_steps * inlays)         # (cells,) mm: as far as the deepest step
         over = edge - reach[layout.vertex_cell[rim]]                      # past the deepest step: nothing holds it
+        if overhang is not None:
+            overhang.clear()
+            rim_cell = layout.vertex_cell[rim]
+            share = (np.bincount(rim_cell, weights=over >= 0, minlength=len(inlays))
+                     / np.maximum(np.bincount(rim_cell, minlength=len(inlays)), 1))
+            for c in np.flatnonzero((share > 0) & (share <= MAX_OVERHANG)):
+                mine = np.flatnonzero(rim_cell == c)
+                worst = mine[np.argmax(over[mine])]
+                overhang.append({"cell": int(c), "share": float(share[c]), "over_mm": float(over[worst]),
+                                 "where_mm": [float(x) for x in layout.vertices[rim[worst]]]})
+            over = np.where(share[rim_cell] <= MAX_OVERHANG, -1.0, over)
         if over.max() >= 0:
             v = rim[int(np.argmax(over))]
             raise Misfit(f"the shells' edge needs {edge[int(np.argmax(over))]:.2f} mm from the skeleton's border to "

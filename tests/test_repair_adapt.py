@@ -144,7 +144,7 @@ def test_default_adapts_where_the_cell_is_crowded_and_keeps_the_rest(crowded):
     touched = set(report["adapted_cells"])
     assert 0 < len(touched) <= 0.2 * tess.n_cells
     for a in report["adaptations"]:
-        assert a["kind"] in ("border_narrowed", "cells_merged", "cell_closed", "shell_thinned") and a["why"] and a["change"]
+        assert a["kind"] in ("border_narrowed", "cells_merged", "cell_closed", "shell_thinned", "shell_overhangs") and a["why"] and a["change"]
     assert all(p["watertight"] for p in report["parts"])
     closed = {c for a in report["adaptations"] if a["kind"] == "cell_closed" for c in a["cells"]}
     assert len(dec.shells) + len(closed) == dec.tessellation.n_cells == len(report["source_cells"])
