@@ -188,12 +188,11 @@ def adapt_until_it_fits(tess: Tessellation, border: float, attempt: Attempt, bac
 def _fit_borders(design: _Design, room: Callable[[Tessellation], np.ndarray]) -> None:
     """Before any attempt: narrow every border wider than its cell has room for (to at least
     MIN_BORDER); a cell without room for that merges (when small) or closes."""
-    fits = room(design.current)
-    for k, c in enumerate(list(design.ids)):
-        if c not in design.ids or c in design.closed:
-            continue
-        k = design.ids.index(c)
-        fits_k = fits[k] if len(fits) == len(design.ids) else room(design.current)[k]
+    fits = dict(zip(design.ids, room(design.current)))   # by cell id; measured again after a merge
+    for c in list(design.ids):
+        if c not in fits or c in design.closed:
+            continue   # merged away
+        fits_k = fits[c]
         why = f"cell {c} has room for a border of {fits_k:.2f} mm with the steps under its shell"
         if fits_k >= design.width(c):
             continue
@@ -203,7 +202,7 @@ def _fit_borders(design: _Design, room: Callable[[Tessellation], np.ndarray]) ->
         neighbour = _smallest_neighbour(design.editor, c) if design.small(c) and design.may_merge() else None
         if neighbour is not None:
             design.merge(c, neighbour, None, why)
-            fits = room(design.current)
+            fits = dict(zip(design.ids, room(design.current)))
         else:
             design.close(c, None, why)
 
