@@ -164,7 +164,7 @@ def retract(tess: Tessellation, backend, width: float, per_cell: dict[int, float
         gone = np.isin(tess.labels, closed)
         st.vals[gone] = 0.0
         st.base[gone] = 1.0
-        reached[closed] = np.inf
+        reached[closed] = widths[closed]   # its neighbours' borders are where they were asked to be
     return Retraction(st, reached, steps)
 
 

@@ -175,3 +175,23 @@ def test_shells_thin_where_the_room_is_short_and_strict_refuses(crowded):
     with pytest.raises(Misfit, match="too curved or too thin") as err:
         shell_parts(too_thin, dec.params, dec.tessellation.n_cells, [], closed)
     assert err.value.kind == "too_curved" and err.value.point is not None
+
+
+def test_a_closed_cell_keeps_the_border_widths_finite_for_the_cuts():
+    """The built-in vase at 30 mm with 8 cells and a 3 mm shell: one cell bends too sharply for
+    its shell and is closed; the border widths the cuts are sized from stay those asked for."""
+    from core.decompose import decompose
+    from core.fabricate import FabricateParams, cut_skeleton
+    from core.fields import get_backend
+    from core.models import default_model
+    from core.parts import DecomposeParams
+    from core.tessellation import MeshContext, TessellationOptions, tessellate
+
+    backend = get_backend("numpy")
+    mesh = rescale(from_arrays(*default_model()), 30.0)
+    tess = tessellate(MeshContext(mesh.vertices, mesh.faces), TessellationOptions(cells=8), backend=backend)
+    dec = decompose(tess, DecomposeParams(shell=3.0), backend)
+    assert any(a.kind == "cell_closed" for a in dec.adaptations), "the case needs a closed cell"
+    assert np.all(np.isfinite(dec.retraction.width)) and dec.retraction.width.max() <= dec.params.border + 0.1
+    cut = cut_skeleton(dec, FabricateParams())
+    assert cut.cuts and not any("inf mm" in str(rec.connector) for rec in cut.cuts)   # arms sized from finite widths
