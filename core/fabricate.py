@@ -478,14 +478,17 @@ def _shell_numbers(tess) -> tuple[np.ndarray, dict]:
 
 
 def _cells_touched(tess, piece: Part) -> set[int]:
-    """The cells whose borders a skeleton piece carries: the labels found under its top surface."""
+    """The cells whose borders a skeleton piece carries: the labels found under its top surface
+    (each under at least 5% of its vertices; at least the most frequent one: a piece spread over
+    many cells, such as a closed cell's skeleton with its arms, still borders one)."""
     from scipy.spatial import cKDTree
 
     ctx = tess.context
     tree = cKDTree(ctx.vertices)
     _, idx = tree.query(piece.vertices)
     cells, counts = np.unique(tess.labels[idx], return_counts=True)
-    return {int(c) for c, k in zip(cells, counts) if k >= 0.05 * len(piece.vertices)}
+    touched = {int(c) for c, k in zip(cells, counts) if k >= 0.05 * len(piece.vertices)}
+    return touched or {int(cells[np.argmax(counts)])}
 
 
 def _junction_label(cells: set[int], numbers: np.ndarray) -> str:

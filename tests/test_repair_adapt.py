@@ -195,3 +195,19 @@ def test_a_closed_cell_keeps_the_border_widths_finite_for_the_cuts():
     assert np.all(np.isfinite(dec.retraction.width)) and dec.retraction.width.max() <= dec.params.border + 0.1
     cut = cut_skeleton(dec, FabricateParams())
     assert cut.cuts and not any("inf mm" in str(rec.connector) for rec in cut.cuts)   # arms sized from finite widths
+
+
+def test_a_skeleton_piece_spread_over_many_cells_still_borders_one():
+    """A piece under each cell by less than 5% of its vertices (a closed cell's skeleton and its
+    arms) gets the cell it lies over most: its label must never be 'J0'."""
+    from types import SimpleNamespace
+
+    from core.fabricate import _cells_touched
+    from core.parts import Part
+
+    grid = np.stack(np.meshgrid(np.arange(40.0), np.arange(40.0), [0.0]), -1).reshape(-1, 3)
+    labels = (np.arange(len(grid)) % 30).astype(np.int32)           # 30 cells, 3.3% each
+    labels[:20] = 7                                                   # cell 7 the most frequent, still under 5%
+    tess = SimpleNamespace(context=SimpleNamespace(vertices=grid), labels=labels)
+    piece = Part("skeleton_00", grid + [0, 0, -0.5], np.zeros((0, 3), dtype=np.int64), -1, 1.0)
+    assert _cells_touched(tess, piece) == {7}
