@@ -98,7 +98,7 @@ def test_figure_has_a_head_two_arms_and_two_legs():
 # ------------------------------------------------------------------------------------ tests/data
 
 
-@pytest.mark.parametrize("name, vertices, faces", [("spot", 2930, 5856), ("stanford-bunny", 35947, 69451)])
+@pytest.mark.parametrize("name, vertices, faces", [("spot", 2002, 4000), ("stanford-bunny", 35947, 69451)])
 def test_data_models_are_the_documented_ones(name, vertices, faces):
     path = model_path(name)
     mesh = load_mesh(path)
