@@ -40,6 +40,15 @@ class TesseraWorkbench(FreeCADGui.Workbench):
             import FreeCAD
 
             FreeCAD.Console.PrintWarning(f"Tessera: Esc will not cancel long runs: {exc}\n")
+        # View providers for objects the api makes (it imports no GUI module itself).
+        try:
+            from freecad_workbench.gui import views
+
+            views.register()
+        except Exception as exc:
+            import FreeCAD
+
+            FreeCAD.Console.PrintWarning(f"Tessera: objects will show without their view providers: {exc}\n")
         # Edit > Preferences > Tessera, available before the workbench is first activated.
         try:
             from freecad_workbench.gui import preferences

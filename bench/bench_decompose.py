@@ -21,12 +21,12 @@ import numpy as np
 
 from bench.bench_growth import machine_info, wait_quiet
 from bench.common import replace_section
-from core.decompose import decompose
+from core.decomposition.decompose import decompose
 from core.errors import TesseraError
 from core.fields import get_backend
-from core.mesh import load_mesh
-from core.parts import DecomposeParams
-from core.tessellation import MeshContext, TessellationOptions, tessellate
+from core.mesh.intake import load_mesh
+from core.decomposition.parts import DecomposeParams
+from core.tessellation.tessellate import MeshContext, TessellationOptions, tessellate
 
 SECTION = "## Decomposition"
 GOAL_S = 10.0

@@ -20,12 +20,12 @@ import numpy as np
 
 from bench.bench_growth import machine_info, wait_quiet
 from bench.common import replace_section
-from core import topology
-from core.editor import TessellationEditor
+from core.tessellation import topology
+from core.editing.editor import TessellationEditor
 from core.fields import get_backend
-from core.geodesic import edge_graph, graph_voronoi, insert_seed_bounded
-from core.models import icosphere
-from core.tessellation import MeshContext, Tessellation, grow_from_seeds
+from core.mesh.geodesic import edge_graph, graph_voronoi, insert_seed_bounded
+from core.mesh.models import icosphere
+from core.tessellation.tessellate import MeshContext, Tessellation, grow_from_seeds
 
 SECTION = "## Editing (active areas)"
 PAPER = {4: (50, 33), 5: (51, 58), 6: (78, 158), 7: (148, 701)}  # Titan Xp: active area, full regrowth ms

@@ -19,12 +19,12 @@ from bench.bench_decompose import _machine, bunny_context
 from bench.bench_growth import wait_quiet
 from bench.bench_packing import spacing_bound
 from bench.common import replace_section
-from core.decompose import decompose
-from core.fabfiles import write_fabrication
-from core.fabricate import FabricateParams, fabricate
+from core.decomposition.decompose import decompose
+from core.output.fabfiles import write_fabrication
+from core.fabrication.fabricate import FabricateParams, fabricate
 from core.fields import get_backend
-from core.parts import DecomposeParams
-from core.tessellation import TessellationOptions, tessellate
+from core.decomposition.parts import DecomposeParams
+from core.tessellation.tessellate import TessellationOptions, tessellate
 
 SECTION = "## Fabrication (end to end)"
 MOULD_SECTION = "## Fabrication, mould variant (end to end)"

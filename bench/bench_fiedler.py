@@ -1,4 +1,4 @@
-"""Fiedler-vector benchmark: core.labels.fiedler (LOBPCG + pyamg smoothed aggregation).
+"""Fiedler-vector benchmark: core.fabrication.labels.fiedler (LOBPCG + pyamg smoothed aggregation).
 
 Meshes are generated with numpy: a closed capsule (a tube with rounded ends closed by two
 poles), ``nv`` vertices around and ``nu = 2 nv`` rings along, so it is about twice as long as
@@ -93,7 +93,7 @@ def run_case(n: int, repeats: int, reference: bool, wait: float) -> dict:
     """One size, in this process: mesh, timed fiedler runs, accuracy."""
     from scipy.stats import spearmanr
 
-    from core import labels
+    from core.fabrication import labels
 
     log = lambda msg: print(msg, file=sys.stderr, flush=True)  # noqa: E731
     t0 = time.perf_counter()
@@ -153,7 +153,7 @@ def render(cases: list[dict], skipped: list[str], info: dict, command: str, date
              f"Versions: Python {info['python']}, numpy {info['numpy']}, scipy {info['scipy']}, "
              f"pyamg {info['pyamg']}  ",
              f"Load average (1 min) at start / end: {load[0]:.2f} / {load[1]:.2f}", "",
-             "`core.labels.fiedler(vertices, faces)` with its defaults: graph Laplacian, relative residual "
+             "`core.fabrication.labels.fiedler(vertices, faces)` with its defaults: graph Laplacian, relative residual "
              "||Lx - lam x|| / (lam ||x||) <= 0.1. Method: pyamg smoothed-aggregation hierarchy (assembled from "
              "pyamg's steps in CSR, theta 0, Gershgorin-weighted Jacobi prolongation smoothing, no candidate "
              "improvement), a cascade from the coarsest level's dense Fiedler vector up the levels (LOBPCG on each), "

@@ -17,7 +17,7 @@ Per case it measures
 
 Accuracy is the fraction of vertices given the seed of their exact spherical Voronoi cell.
 Area CV is the coefficient of variation (std / mean) of cell areas, a cell's area being the sum
-of its vertices' lumped areas (``core.operators.lumped_mass``). For the exact Voronoi both that
+of its vertices' lumped areas (``core.mesh.operators.lumped_mass``). For the exact Voronoi both that
 vertex sum and the analytic areas (scipy's SphericalVoronoi) are given.
 
 Timings shorter than a second are the median of ``--repeats`` runs; longer ones a single run.
@@ -44,10 +44,10 @@ from scipy.sparse.csgraph import dijkstra
 from scipy.spatial import SphericalVoronoi
 
 from bench.common import replace_section
-from core import operators as ops
+from core.mesh import operators as ops
 from core.fields import get_backend
-from core.models import icosphere
-from core.tessellation import MeshContext, grow_from_seeds
+from core.mesh.models import icosphere
+from core.tessellation.tessellate import MeshContext, grow_from_seeds
 
 ROOT = Path(__file__).resolve().parent.parent
 BENCHMARKS = ROOT / "BENCHMARKS.md"

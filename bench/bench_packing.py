@@ -4,7 +4,7 @@ The parts stand in for a decomposition of a model about 300 mm across: shells ar
 sphere of radius 150 mm, 1 mm thick, with convex polygonal outlines 30-50 mm across;
 junctions are three arms (12-25 mm long) with the default two-step staircase profile
 (4 / 7 / 10 mm wide, 1.4 + 1 + 1 mm deep) bent to the same sphere. Every part starts in a
-random orientation. Reported: time of ``core.packing.pack`` and, per build, parts, height,
+random orientation. Reported: time of ``core.fabrication.packing.pack`` and, per build, parts, height,
 density over the whole volume and over the height used; then ``check_packing``.
 
     python -m bench.bench_packing [--shells 90] [--junctions 120] [--write]
@@ -25,8 +25,9 @@ import trimesh
 
 from bench.bench_growth import Contention, wait_quiet
 from bench.common import replace_section
-from core.packing import HP5200, check_packing, mesh_volume, pack
-from core.solids import slab
+from core.fabrication.packing import HP5200, mesh_volume, pack
+from core.fabrication.packing_check import check_packing
+from core.geometry.solids import slab
 
 SECTION = "## Packing"
 SPHERE = 150.0  # mm
@@ -125,7 +126,7 @@ def spacing_bound(parts, names, volumes: np.ndarray, spacing: float, sample: int
     of each kind applied to all its parts. Returns (bound, {kind: ratio})."""
     import manifold3d as m3d
 
-    from core.packing import _manifold
+    from core.fabrication.packing import _manifold
 
     ball = m3d.Manifold.sphere(spacing / 2, 24)
     ratio, grown = {}, 0.0

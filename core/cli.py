@@ -14,7 +14,7 @@ import numpy as np
 from . import __version__
 from .errors import TesseraError
 from .fields import BACKENDS
-from .seeds import PLACEMENTS
+from .tessellation.seeds import PLACEMENTS
 
 log = logging.getLogger("tessera")
 
@@ -55,7 +55,7 @@ def _add_tessellation_options(p: argparse.ArgumentParser) -> None:
 
 
 def _add_decompose_options(p: argparse.ArgumentParser) -> None:
-    from .parts import DecomposeParams
+    from .decomposition.parts import DecomposeParams
 
     d = DecomposeParams()
     p.add_argument("--border", type=float, default=d.border, help=f"skeleton width between shells, mm (default {d.border:g})")
@@ -142,8 +142,8 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _load(path: str, units: str = "mm", size: float | None = None, repair: str = "auto"):
-    from .mesh import from_arrays, load_mesh, rescale
-    from .models import default_model
+    from .mesh.intake import from_arrays, load_mesh, rescale
+    from .mesh.models import default_model
 
     if path == "default":
         v, f = default_model()
@@ -154,8 +154,8 @@ def _load(path: str, units: str = "mm", size: float | None = None, repair: str =
 
 
 def _write_outputs(tess, output: str, png: str | None) -> None:
-    from .colors import cell_colors, label_colors
-    from .ply import write_ply
+    from .output.colors import cell_colors, label_colors
+    from .output.ply import write_ply
 
     ctx = tess.context
     colors = label_colors(tess.input_labels, cell_colors(tess.adjacency, tess.n_cells))
@@ -163,13 +163,13 @@ def _write_outputs(tess, output: str, png: str | None) -> None:
     write_ply(output, ctx.input_vertices, ctx.input_faces, colors,
               {"cell": tess.input_labels.astype(np.int32), "field": top})
     if png:
-        from .render import render_views
+        from .output.render import render_views
 
         render_views(ctx.input_vertices, ctx.input_faces, colors, png, title=f"{tess.n_cells} cells")
 
 
 def _tessellate(args, mesh, progress: bool):
-    from .tessellation import MeshContext, TessellationOptions, tessellate
+    from .tessellation.tessellate import MeshContext, TessellationOptions, tessellate
 
     options = TessellationOptions(cells=args.cells, placement=args.placement, lloyd_iters=args.lloyd_iters,
                                   seed=args.seed, backend=args.backend)
@@ -200,8 +200,8 @@ def cmd_tessellate(args) -> int:
     tess = _tessellate(args, mesh, not args.quiet)
     _write_outputs(tess, args.output, args.png)
     if args.save:
-        from .editor import TessellationEditor
-        from .tessfile import save_tess
+        from .editing.editor import TessellationEditor
+        from .editing.tessfile import save_tess
 
         save_tess(TessellationEditor.from_tessellation(tess, None), args.save)
     if args.json:
@@ -228,7 +228,7 @@ def _read_ops(path: str) -> list:
 
 def cmd_edit(args) -> int:
     from .fields import get_backend
-    from .tessfile import load_tess, save_tess
+    from .editing.tessfile import load_tess, save_tess
 
     _check_writable(args.output, args.png, args.save)
     ops = _read_ops(args.ops)
@@ -245,17 +245,17 @@ def cmd_edit(args) -> int:
 
 def _decompose_cli(args, params):
     """Tessellate (or load) and decompose as the command line asks; says what was adapted."""
-    from .adapt import summary_line
-    from .decompose import decompose
+    from .decomposition.adapt import summary_line
+    from .decomposition.decompose import decompose
     from .fields import get_backend
 
-    from .mesh import from_arrays
-    from .pieces import decompose_pieces
+    from .mesh.intake import from_arrays
+    from .decomposition.pieces import decompose_pieces
 
     backend = get_backend(args.backend)
     stages = _StageProgress(not args.quiet, "decompose")
     if str(args.mesh).endswith(".tess"):
-        from .tessfile import load_tess
+        from .editing.tessfile import load_tess
 
         mesh_report = None
         dec = decompose(load_tess(args.mesh, backend).to_tessellation(), params, backend, progress=stages,
@@ -280,7 +280,7 @@ def _decompose_cli(args, params):
 
 
 def _decompose_params(args):
-    from .parts import DecomposeParams
+    from .decomposition.parts import DecomposeParams
 
     return DecomposeParams(border=args.border, shell=args.shell, steps=args.steps, rise=args.rise,
                            inlay=args.inlay, clearance=args.clearance, mould=args.mould)
@@ -298,7 +298,7 @@ class _StageProgress:
 
 
 def cmd_decompose(args) -> int:
-    from .partfiles import write_decomposition
+    from .output.partfiles import write_decomposition
 
     out = Path(args.output)
     if out.exists() and not out.is_dir():
@@ -343,8 +343,8 @@ def cmd_decompose(args) -> int:
 
 
 def cmd_fabricate(args) -> int:
-    from .fabfiles import write_fabrication
-    from .fabricate import FabricateParams, fabricate
+    from .output.fabfiles import write_fabrication
+    from .fabrication.fabricate import FabricateParams, fabricate
 
     out = Path(args.output)
     if out.exists() and not out.is_dir():
@@ -394,10 +394,10 @@ def cmd_demo(args) -> int:
           f"in {tess.seconds_growth:.2f} s on {tess.backend} [{tess.device}]")
     for p in (ply, png, out / "tessellation.json"):
         print(f"  {p}")
-    from .decompose import decompose
+    from .decomposition.decompose import decompose
     from .fields import get_backend
-    from .partfiles import write_decomposition
-    from .parts import DecomposeParams
+    from .output.partfiles import write_decomposition
+    from .decomposition.parts import DecomposeParams
 
     dec = decompose(tess, DecomposeParams(), get_backend(args.backend),
                     progress=_StageProgress(not args.quiet, "decompose"))
@@ -408,8 +408,8 @@ def cmd_demo(args) -> int:
     for p in (out / "decomposition" / "skeleton.stl", out / "decomposition" / "shells",
               out / "decomposition" / "report.json", out / "decomposition" / "preview.png"):
         print(f"  {p}")
-    from .fabfiles import write_fabrication
-    from .fabricate import fabricate
+    from .output.fabfiles import write_fabrication
+    from .fabrication.fabricate import fabricate
 
     fab = fabricate(dec, progress=_StageProgress(not args.quiet, "fabricate"))
     _print_fabrication(write_fabrication(fab, out / "fabrication"), out / "fabrication")
@@ -424,7 +424,7 @@ def cmd_info(args) -> int:
 
 def cmd_devices(args) -> int:
     from .fields import get_backend
-    from .fields.opencl_backend import list_devices
+    from .opencl import list_devices
 
     for plat, dev in list_devices():
         print(f"opencl: {dev.strip()} ({plat.strip()})")

@@ -23,7 +23,7 @@ class BackendError(TesseraError):
 
 class Misfit(ParameterError):
     """The design does not fit at one place of the model; a decomposition that adapts locally
-    (``core.adapt``) changes the design there and tries again.
+    (``core.decomposition.adapt``) changes the design there and tries again.
 
     kind : what did not fit: ``cell_too_small``, ``border_stopped``, ``shell_pieces``,
         ``no_shell``, ``edge_beyond_steps``, ``too_curved``, ``clearance``, ``touching`` or

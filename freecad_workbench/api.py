@@ -32,6 +32,7 @@ from typing import List, Union
 import FreeCAD
 
 from freecad_workbench.features import tessellation as _tess
+from freecad_workbench.features import views
 
 def _parameter_error(message: str):
     from core.errors import ParameterError
@@ -124,10 +125,7 @@ def make_tessellation(doc, source, cells: int = 50, placement: str = "random", s
     obj.Seed = seed
     obj.LloydIterations = lloyd_iters
     obj.Backend = backend
-    if FreeCAD.GuiUp:
-        from freecad_workbench.gui.view_tessellation import ViewProviderTessellation
-
-        ViewProviderTessellation(obj.ViewObject)
+    views.attach(obj, "tessellation")
     return obj
 
 
@@ -164,7 +162,7 @@ def apply_edits(obj, ops: Union[List[dict], dict, str]) -> List[dict]:
 
 
 def tessellation_editor(obj):
-    """The ``core.editor.TessellationEditor`` of a computed Tessellation object (shared, cached:
+    """The ``core.editing.editor.TessellationEditor`` of a computed Tessellation object (shared, cached:
     change it only through :func:`apply_edits`). For later stages and scripts that need the
     fields, e.g. ``tessellation_editor(obj).to_tessellation()``."""
     return _tessellation(obj).Proxy.editor(obj)
@@ -204,7 +202,7 @@ def make_decomposition(tessellation_obj, border: float = 4.0, shell: float = 1.0
     ``core.errors.ParameterError`` for a bad argument (nothing is added then); errors while
     decomposing go to ``Status`` and the Report view. The tessellation is hidden.
     """
-    from core.parts import DecomposeParams
+    from core.decomposition.parts import DecomposeParams
 
     from freecad_workbench.features import decomposition as _dec
 
@@ -226,10 +224,7 @@ def make_decomposition(tessellation_obj, border: float = 4.0, shell: float = 1.0
 
 def _stage_view(obj) -> None:
     """The stage's view provider (icon, delete with its parts), when the GUI is up."""
-    if FreeCAD.GuiUp and getattr(obj, "ViewObject", None) is not None:
-        from freecad_workbench.gui.view_stage import ViewProviderStage
-
-        ViewProviderStage(obj.ViewObject)
+    views.attach(obj, "stage")
 
 
 def is_decomposition(obj) -> bool:
@@ -240,7 +235,7 @@ def is_decomposition(obj) -> bool:
 
 
 def decomposition(obj):
-    """The engine's ``core.decompose.Decomposition`` of a Decomposition object (cached; computed
+    """The engine's ``core.decomposition.decompose.Decomposition`` of a Decomposition object (cached; computed
     now after reopening a document). Raises ``core.errors.TesseraError`` if it cannot be made."""
     if not is_decomposition(obj):
         raise _parameter_error(f"{getattr(obj, 'Label', repr(obj))} is not a Tessera "
@@ -271,7 +266,7 @@ def make_fabrication(decomposition_obj, build_volume=(380.0, 284.0, 380.0), cuts
     Raises ``core.errors.ParameterError`` for a bad argument (nothing is added then). The
     decomposition's parts are hidden.
     """
-    from core.fabricate import FabricateParams
+    from core.fabrication.fabricate import FabricateParams
 
     from freecad_workbench.features import fabrication as _fab
 
@@ -361,7 +356,7 @@ def make_cuts(decomposition_obj, cuts: str = "all", build_volume=(380.0, 284.0, 
     Returns an ``App::DocumentObjectGroupPython`` (``CutCount``, ``PieceCount``, the cut slabs
     as children). Raises ``core.errors.ParameterError`` for a bad argument (nothing added).
     """
-    from core.fabricate import FabricateParams
+    from core.fabrication.fabricate import FabricateParams
 
     from freecad_workbench.features.fabrication import parse_adjustment
 
@@ -380,7 +375,7 @@ def make_connectors(cuts_obj, connector: str = "snap", name: str = "Connectors")
     """Add the connector stage after a Cuts object: ``connector`` (``snap``, ``bolt:M3``,
     ``pin``, ``none``, ...) joined across every enabled cut (``ConnectorsJoined``; the
     connector solids as children)."""
-    from core.connectors import parse_connector
+    from core.fabrication.connectors import parse_connector
 
     _checked(lambda: parse_connector(str(connector)))
     return _stage(cuts_obj, "Tessera::Connectors", "cuts object (api.make_cuts)", name, Connector=str(connector))
@@ -390,7 +385,7 @@ def make_labels(connectors_obj, labels: bool = True, label_height: float = 4.0, 
     """Add the numbering stage after a Connectors object: shells in the Fiedler order, skeleton
     pieces by the shells they border, numbers ``label_height`` mm high debossed when ``labels``.
     Its children are the finished parts (``Mesh::Feature``)."""
-    from core.fabricate import FabricateParams
+    from core.fabrication.fabricate import FabricateParams
 
     _checked(lambda: FabricateParams(labels=bool(labels), label_height=float(label_height)))
     return _stage(connectors_obj, "Tessera::Labels", "connectors object (api.make_connectors)", name,
@@ -402,7 +397,7 @@ def make_build(labels_obj, build_volume=(380.0, 284.0, 380.0), spacing: float = 
     ``build_volume`` (x, y, z mm) ``spacing`` mm apart; children: one group per build of
     ``App::Link`` copies. Its engine result is the whole fabrication (:func:`fabrication`,
     :func:`export_fabrication`)."""
-    from core.fabricate import FabricateParams
+    from core.fabrication.fabricate import FabricateParams
 
     volume = _volume(build_volume)
     _checked(lambda: FabricateParams(build_volume=volume, spacing=spacing))
@@ -418,7 +413,7 @@ def is_fabrication(obj) -> bool:
 
 
 def fabrication(obj):
-    """The engine's ``core.fabricate.Fabrication`` of a Fabrication object (cached; computed now
+    """The engine's ``core.fabrication.fabricate.Fabrication`` of a Fabrication object (cached; computed now
     after reopening a document). Raises ``core.errors.TesseraError`` if it cannot be made."""
     if not _exportable(obj):
         raise _parameter_error(f"{getattr(obj, 'Label', repr(obj))} is not a Tessera fabrication or build")
@@ -426,7 +421,7 @@ def fabrication(obj):
 
 
 def _exportable(obj) -> bool:
-    """A Fabrication or a Build: their engine result is a whole ``core.fabricate.Fabrication``."""
+    """A Fabrication or a Build: their engine result is a whole ``core.fabrication.fabricate.Fabrication``."""
     from freecad_workbench.features.stages import is_stage
 
     return is_fabrication(obj) or is_stage(obj, "Tessera::Build")
@@ -435,7 +430,7 @@ def _exportable(obj) -> bool:
 def export_fabrication(fab_obj, folder) -> dict:
     """Write what ``tessera fabricate`` writes into ``folder``: ``parts/*.stl``,
     ``builds/build_K.3mf``, ``parts.csv``, ``parts.json``, ``assembly.md``, ``cuts.json``,
-    ``report.json`` and previews (``core.fabfiles.write_fabrication``). Returns the report.
+    ``report.json`` and previews (``core.output.fabfiles.write_fabrication``). Returns the report.
 
     Uses the fabrication cached by the last recompute; after reopening a document (or when the
     inputs changed since) it decomposes and fabricates again first. Raises

@@ -67,7 +67,7 @@ def _load(ms, mesh: str) -> None:
     from .filters import pymeshlab
 
     if mesh == "default":
-        from core.models import default_model
+        from core.mesh.models import default_model
 
         v, f = default_model()
         ms.add_mesh(pymeshlab.Mesh(vertex_matrix=v, face_matrix=f.astype("int32")), "default")

@@ -1,5 +1,5 @@
 """Tessera's decomposition filter for pymeshlab: the current Tessera layer's cells become a staircase
-skeleton and one shell per cell (``core.decompose``), each added as a layer of the MeshSet.
+skeleton and one shell per cell (``core.decomposition.decompose``), each added as a layer of the MeshSet.
 
     tf.tessellate(ms, cells=12, backend="numpy")
     report = decompose(ms, backend="numpy")      # layers 'skeleton', 'shell_000', ... 'shell_011'
@@ -19,11 +19,12 @@ import weakref
 
 import numpy as np
 
-from core.colors import cell_colors
-from core.decompose import decompose as _core_decompose
+from core.output.colors import cell_colors
+from core.decomposition.decompose import decompose as _core_decompose
 from core.errors import ParameterError, TesseraError
 from core.fields import BACKENDS
-from core.parts import DecomposeParams, Part
+from core.decomposition.parts import DecomposeParams
+from core.geometry.part import Part
 
 from .filters import CELL_ATTRIBUTE, _backend, pymeshlab, session_of, tessera_layers
 from .registry import FilterParameterError, Param, tessera_filter

@@ -1,5 +1,5 @@
 """Tessera's fabrication filter for pymeshlab: the current Tessera layer is decomposed
-(``core.decompose``) and fabricated (``core.fabricate``: cuts across the skeleton's arms,
+(``core.decomposition.decompose``) and fabricated (``core.fabrication.fabricate``: cuts across the skeleton's arms,
 connectors, debossed numbers, packing into build volumes), and every numbered part becomes a
 layer of the MeshSet.
 
@@ -24,13 +24,13 @@ from pathlib import Path
 
 import numpy as np
 
-from core.decompose import decompose as _core_decompose
+from core.decomposition.decompose import decompose as _core_decompose
 from core.errors import ParameterError, TesseraError
-from core.fabfiles import KIND_COLORS, fabrication_report, part_rows, write_fabrication
-from core.fabricate import HP5200, FabricateParams
-from core.fabricate import fabricate as _core_fabricate
+from core.output.fabfiles import KIND_COLORS, fabrication_report, part_rows, write_fabrication
+from core.fabrication.fabricate import HP5200, FabricateParams
+from core.fabrication.fabricate import fabricate as _core_fabricate
 from core.fields import BACKENDS
-from core.parts import DecomposeParams
+from core.decomposition.parts import DecomposeParams
 
 from .decompose import _add_part_layer, _drop_parts, _tessera_layer, part_layers
 from .decompose import _parameter_error as _decompose_parameter_error
@@ -61,7 +61,7 @@ _PART_LAYERS: "weakref.WeakKeyDictionary[pymeshlab.MeshSet, dict[int, list[int]]
     Param("cuts", "str", "which skeleton arms to cut: 'all', 'fit' (only as many as the build volume needs) "
           "or the path of a cuts.json file"),
     Param("connector", "str", "connector across every cut: 'bolt:M2'..'bolt:M5'[:fit][:insert], 'snap', "
-          "'pin'[:diameter], or 'none' (see core.connectors.parse_connector)"),
+          "'pin'[:diameter], or 'none' (see core.fabrication.connectors.parse_connector)"),
     Param("spacing", "float", "gap between packed parts, in mm", min=0),
     Param("labels", "bool", "deboss each part's number on its inner surface"),
     Param("backend", "str", "compute backend of the border retraction ('auto': OpenCL when a device works, "
@@ -152,7 +152,7 @@ def _check_cuts(cuts: str) -> None:
         return
     if not Path(cuts).is_file():
         raise FilterParameterError(NAME, "cuts", f"must be 'all', 'fit' or an existing cuts file, got {cuts!r}")
-    from core.cuts import read_cuts
+    from core.fabrication.cuts import read_cuts
 
     try:
         read_cuts(cuts)

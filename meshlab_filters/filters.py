@@ -20,7 +20,7 @@ layer id, which they return). Mesh objects fetched before a filter ran may refer
 layer: fetch ``ms.current_mesh()`` again.
 
 State between filters. Every Tessera layer has an editing session (the fields, seeds, cell
-bookkeeping and undo history: a ``core.editor.TessellationEditor``) kept in memory for the
+bookkeeping and undo history: a ``core.editing.editor.TessellationEditor``) kept in memory for the
 lifetime of its MeshSet, keyed by the MeshSet and the layer id. ``edit``/``relax`` use the
 session of the current layer; ``tessellate(save=PATH)`` and ``edit(save=PATH)`` also write it
 to a ``.tess`` file, and ``edit(tess=PATH)`` continues from such a file in any process (on the
@@ -55,14 +55,14 @@ def _import_pymeshlab():
 
 pymeshlab = _import_pymeshlab()
 
-from core.colors import cell_colors, label_colors  # noqa: E402
-from core.editor import EditError, TessellationEditor  # noqa: E402
+from core.output.colors import cell_colors, label_colors  # noqa: E402
+from core.editing.editor import EditError, TessellationEditor  # noqa: E402
 from core.errors import MeshError, ParameterError, TesseraError  # noqa: E402
 from core.fields import BACKENDS, get_backend  # noqa: E402
-from core.mesh import SurfaceMesh, from_arrays, mesh_fingerprint  # noqa: E402
-from core.seeds import PLACEMENTS  # noqa: E402
-from core.tessellation import MeshContext, Tessellation, TessellationOptions  # noqa: E402
-from core.tessellation import tessellate as _core_tessellate  # noqa: E402
+from core.mesh.intake import SurfaceMesh, from_arrays, mesh_fingerprint  # noqa: E402
+from core.tessellation.seeds import PLACEMENTS  # noqa: E402
+from core.tessellation.tessellate import MeshContext, Tessellation, TessellationOptions  # noqa: E402
+from core.tessellation.tessellate import tessellate as _core_tessellate  # noqa: E402
 
 from .registry import FilterParameterError, Param, tessera_filter  # noqa: E402
 
@@ -316,7 +316,7 @@ def _backend(fname: str, name: str):
 
 
 def _load_tess(fname: str, path: str, backend: str, mesh: SurfaceMesh) -> TessellationEditor:
-    from core.tessfile import load_tess
+    from core.editing.tessfile import load_tess
 
     if not Path(path).is_file():
         raise FilterParameterError(fname, "tess", f"names no .tess file: {path}")
@@ -338,7 +338,7 @@ def _check_output(ms, fname: str, parameter: str, path: str | None) -> None:
 def _save(editor: TessellationEditor, path: str | None) -> str | None:
     if path is None:
         return None
-    from core.tessfile import save_tess
+    from core.editing.tessfile import save_tess
 
     return str(save_tess(editor, path))
 

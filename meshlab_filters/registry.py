@@ -94,7 +94,7 @@ class Param:
         elif self.kind == "path":
             text = "a file path" + (f" ending in {self.suffix}" if self.suffix else "")
         elif self.kind == "ops":
-            text = 'a list of edits like {"op": "insert", "vertex": 12} (see core.editor.OPS)'
+            text = 'a list of edits like {"op": "insert", "vertex": 12} (see core.editing.editor.OPS)'
         else:
             text = "a non-empty list of cell ids"
         return text + (" or None" if self.optional else "")

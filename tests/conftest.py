@@ -82,9 +82,9 @@ shared_model_path = model_path  # the former name
 @lru_cache(maxsize=None)
 def load_context(name: str):
     """MeshContext of a test model (see model_path) or of 'ico<k>' (icosphere, k subdivisions)."""
-    from core.mesh import from_arrays, load_mesh
-    from core.models import icosphere
-    from core.tessellation import MeshContext
+    from core.mesh.intake import from_arrays, load_mesh
+    from core.mesh.models import icosphere
+    from core.tessellation.tessellate import MeshContext
 
     if name.startswith("ico"):
         v, f = icosphere(int(name[3:]))
@@ -106,7 +106,7 @@ def backend(name: str):
 @lru_cache(maxsize=None)
 def tessellation(model: str, backend_name: str, cells: int = 50, placement: str = "random", seed: int = 0):
     """Cached tessellation of a model on a backend."""
-    from core.tessellation import TessellationOptions, tessellate
+    from core.tessellation.tessellate import TessellationOptions, tessellate
 
     ctx = load_context(model)
     opts = TessellationOptions(cells=cells, placement=placement, seed=seed, backend=backend_name)

@@ -13,7 +13,7 @@ of its arguments, closed, two-manifold, consistently wound outwards, lengths in 
 
 ``SHAPES`` maps the names the tests use to these functions and their genus; ``make`` builds one
 and checks it; ``write_obj`` writes one to a file for the tests that read files (the CLI,
-pymeshlab, FreeCAD). Spheres come from ``core.models.icosphere`` (conftest's 'ico<k>').
+pymeshlab, FreeCAD). Spheres come from ``core.mesh.models.icosphere`` (conftest's 'ico<k>').
 tests/test_test_models.py checks the properties the tests rely on.
 """
 

@@ -106,7 +106,7 @@ def error_line(rc: int, err: str) -> str:
 def meshes(tmp_path_factory) -> dict[str, Path]:
     import trimesh
 
-    from core.models import icosphere
+    from core.mesh.models import icosphere
 
     d = tmp_path_factory.mktemp("meshes")
     v, f = icosphere(ICO_LEVEL)

@@ -15,8 +15,8 @@ import pytest
 from conftest import backend, read_ply_vertices
 
 from core.cli import main
-from core.models import icosphere
-from core.tessfile import load_tess
+from core.mesh.models import icosphere
+from core.editing.tessfile import load_tess
 
 N_CELLS = 16
 REPORT_FIELDS = {"op", "ms", "active_vertices", "active_cells", "cells_after"}

@@ -16,7 +16,10 @@ import pytest
 m3d = pytest.importorskip("manifold3d")
 pytest.importorskip("cadquery")
 
-from core import connectors as C  # noqa: E402
+from core.fabrication import connectors as C  # noqa: E402
+from core.fabrication.connector_checks import check_connector  # noqa: E402
+from core.geometry import cad  # noqa: E402
+from core.geometry.pa12 import PERMISSIBLE_STRAIN  # noqa: E402
 from core.errors import ParameterError, TesseraError  # noqa: E402
 
 DEPTH = 4.0
@@ -25,11 +28,11 @@ WIDTH = {"bolt:M5": 12.0}  # an M5 lug is 10.5 mm wide: a wider beam (fits_on_fa
 
 
 def manifold(mesh) -> "m3d.Manifold":
-    return C._manifold(*mesh)
+    return cad.to_manifold(*mesh)
 
 
-def mesh_of(man) -> C.TriMesh:
-    return C._arrays(man)
+def mesh_of(man) -> cad.TriMesh:
+    return cad.from_manifold(man)
 
 
 def frame(origin=(0.0, 0.0, -DEPTH)) -> np.ndarray:
@@ -62,7 +65,7 @@ def cylinder_on_axis(geom: C.ConnectorGeometry, radius: float, z0: float, z1: fl
     p, d = geom.axis_a
     cyl = m3d.Manifold.cylinder(z1 - z0, radius, circular_segments=128).translate([0, 0, z0])
     local = mesh_of(cyl)
-    return manifold(C._move(local, C.cut_frame(p, d, (0, 0, 1))))
+    return manifold(cad.move(local, C.cut_frame(p, d, (0, 0, 1))))
 
 
 # --- specs --------------------------------------------------------------------------------------
@@ -126,10 +129,10 @@ def test_parts_do_not_intersect_after_assembly(kind):
     if kind == "pin":  # designed contact: the crush ribs press into B's hole wall
         assert overlap == pytest.approx(geom.metadata["rib_contact_volume"], rel=0.1)
     else:
-        assert overlap < C.VOLUME_TOL
+        assert overlap < cad.VOLUME_TOL
     for name, hw in geom.hardware.items():
-        assert (manifold(hw) ^ r["a1"]).volume() < C.VOLUME_TOL, name
-        assert (manifold(hw) ^ r["b1"]).volume() < C.VOLUME_TOL, name
+        assert (manifold(hw) ^ r["a1"]).volume() < cad.VOLUME_TOL, name
+        assert (manifold(hw) ^ r["b1"]).volume() < cad.VOLUME_TOL, name
 
 
 @pytest.mark.parametrize("kind", ["bolt:M3", "bolt:M5"])
@@ -153,7 +156,7 @@ def test_pin_clearance():
     assert md["hole_diameter"] / 2 - md["d"] / 2 >= 0.4 - 0.01
     # measured: a cylinder of pin radius + 0.39 mm fits in B's hole without touching B
     probe = cylinder_on_axis(geom, md["d"] / 2 + 0.39, 0.0, md["engagement"])
-    assert (probe ^ r["b1"]).volume() < C.VOLUME_TOL
+    assert (probe ^ r["b1"]).volume() < cad.VOLUME_TOL
     # and the boss stays inside that cylinder except for its ribs
     boss = r["a1"].trim_by_plane([1, 0, 0], 0.0)
     assert (boss - probe).volume() <= md["rib_count"] * C.RIB_WIDTH * (0.39 + C.RIB_INTERFERENCE + 0.1) * md["engagement"]
@@ -166,8 +169,8 @@ def test_snap_clearance_and_strain():
     assert across.min_gap(r["b1"], 1.0) >= 0.4 - 0.01
     t, y, length = md["beam_thickness"], md["undercut"], md["beam_length"]
     assert md["strain"] == pytest.approx(1.5 * t * y / length**2)
-    assert md["strain"] <= C.PERMISSIBLE_STRAIN
-    assert 1.5 * t * y / (length - 0.5) ** 2 > C.PERMISSIBLE_STRAIN   # the shortest beam on a 0.5 mm step
+    assert md["strain"] <= PERMISSIBLE_STRAIN
+    assert 1.5 * t * y / (length - 0.5) ** 2 > PERMISSIBLE_STRAIN   # the shortest beam on a 0.5 mm step
     assert t >= 1.0 and 0.6 <= y <= 1.0
 
 
@@ -176,7 +179,7 @@ def test_snap_hook_catches():
     r = assembled("snap")
     gap = r["geom"].metadata["clearance"]
     across = manifold(r["geom"].add_a).trim_by_plane([1, 0, 0], 0.01)
-    assert (across.translate([-(gap - 0.05), 0, 0]) ^ r["b1"]).volume() < C.VOLUME_TOL
+    assert (across.translate([-(gap - 0.05), 0, 0]) ^ r["b1"]).volume() < cad.VOLUME_TOL
     assert (across.translate([-(gap + 0.05), 0, 0]) ^ r["b1"]).volume() > 0.01
 
 
@@ -200,11 +203,11 @@ def test_separate_pin():
 def test_alignment_check(kind):
     geom = C.build_connector(kind)
     at_a = C.place(geom, frame())
-    assert C.check_connector(at_a).aligned
+    assert check_connector(at_a).aligned
     near = C.place(geom, frame((0.0, 0.03, -DEPTH)))
-    assert C.check_connector(at_a, near).aligned
+    assert check_connector(at_a, near).aligned
     shifted = C.place(geom, frame((0.0, 0.5, -DEPTH)))
-    check = C.check_connector(at_a, shifted)
+    check = check_connector(at_a, shifted)
     assert not check.aligned and not check.ok
     assert "0.50 mm apart" in check.problems[0]
 
@@ -213,9 +216,9 @@ def test_alignment_check(kind):
 def test_breaking_through_the_outer_surface(kind):
     model = model_solid()
     geom = C.build_connector(kind)
-    inside = C.check_connector(C.place(geom, frame()), model=model)
+    inside = check_connector(C.place(geom, frame()), model=model)
     assert inside.inside and inside.ok, inside.problems
-    poking = C.check_connector(C.place(geom, frame((0.0, 0.0, -1.0))), model=model)   # 3 mm too high
+    poking = check_connector(C.place(geom, frame((0.0, 0.0, -1.0))), model=model)   # 3 mm too high
     assert poking.inside is False
     assert "outer surface" in poking.problems[0]
 
@@ -225,8 +228,8 @@ def test_collisions_between_connectors():
     first = C.place(geom, frame())
     same_spot = C.place(C.build_connector("pin"), frame((0.0, 1.0, -DEPTH)))
     far = C.place(geom, frame((20.0, 0.0, -DEPTH)))
-    assert C.check_connector(first, others=[far]).collision_free
-    check = C.check_connector(first, others=[far, same_spot])
+    assert check_connector(first, others=[far]).collision_free
+    check = check_connector(first, others=[far, same_spot])
     assert check.collision_free is False and "#1" in check.problems[0]
 
 

@@ -3,7 +3,7 @@ numpy reference."""
 
 import numpy as np
 
-from core.distance import TriangleDistance, measuring_on, nearest_of_candidates, triangle_distance
+from core.geometry.distance import TriangleDistance, measuring_on, nearest_of_candidates, triangle_distance
 from core.fields import get_backend
 
 
@@ -37,7 +37,7 @@ def test_opencl_distances_agree_with_numpy():
     backend = get_backend("opencl")
     reference = nearest_of_candidates(points, tri, candidates)
     with measuring_on(backend):
-        from core.distance import _ENGINE
+        from core.geometry.distance import _ENGINE
 
         engine = _ENGINE.get()
         assert engine is not None, "the OpenCL backend measures on its device"

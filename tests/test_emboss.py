@@ -1,4 +1,4 @@
-"""Number labels as geometry (core.emboss): stroke font, text solids, deboss and emboss."""
+"""Number labels as geometry (core.fabrication.emboss): stroke font, text solids, deboss and emboss."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from core import emboss
+from core.fabrication import emboss
 from core.errors import ParameterError, TesseraError
 
 m3d = pytest.importorskip("manifold3d", reason="embossed labels need manifold3d (pip install manifold3d)")

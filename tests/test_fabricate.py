@@ -15,14 +15,14 @@ m3d = pytest.importorskip("manifold3d", reason="fabrication needs manifold3d (pi
 pytest.importorskip("pyamg", reason="spectral labels need pyamg (pip install pyamg)")
 pytest.importorskip("cadquery", reason="connectors are built with cadquery (pip install cadquery)")
 
-from core.cuts import CUT_GAP, read_cuts  # noqa: E402
-from core.decompose import decompose  # noqa: E402
+from core.fabrication.cuts import CUT_GAP, read_cuts  # noqa: E402
+from core.decomposition.decompose import decompose  # noqa: E402
 from core.errors import ParameterError  # noqa: E402
-from core.fabricate import WIDEN, WIDEN_GAP, FabricateParams, fabricate, label_numbers  # noqa: E402
-from core.models import default_model  # noqa: E402
-from core.packing import check_packing  # noqa: E402
-from core.solids import check_solid  # noqa: E402
-from core.tessellation import MeshContext, TessellationOptions, tessellate  # noqa: E402
+from core.fabrication.fabricate import WIDEN, WIDEN_GAP, FabricateParams, fabricate, label_numbers  # noqa: E402
+from core.mesh.models import default_model  # noqa: E402
+from core.fabrication.packing_check import check_packing  # noqa: E402
+from core.geometry.solids import check_solid  # noqa: E402
+from core.tessellation.tessellate import MeshContext, TessellationOptions, tessellate  # noqa: E402
 
 
 @pytest.fixture(scope="module")
@@ -40,7 +40,7 @@ def fab(dec):
 def test_every_part_is_a_closed_solid(fab):
     import trimesh as tm
 
-    from core.solids import reads_closed_as_stl
+    from core.geometry.solids import reads_closed_as_stl
 
     assert len(fab.parts) > len(fab.decomposition.shells)
     for p in fab.parts:
@@ -68,7 +68,7 @@ def test_a_cut_on_a_loop_of_whole_arms_says_so():
     no cut there can part them) or a cut that failed; the report tells which."""
     from types import SimpleNamespace
 
-    from core.fabricate import _loop_around
+    from core.fabrication.fabricate import _loop_around
 
     arms = [SimpleNamespace(ends=e) for e in [(0, 1), (1, 2), (2, 0), (2, 3), (3, 3), (3, -1)]]
     separated = np.zeros(len(arms), dtype=bool)
@@ -199,9 +199,10 @@ def test_a_cut_too_narrow_for_its_arm_is_widened_on_that_piece_only():
     two slabs meet), and a piece the first slab did not touch is kept as it was."""
     import trimesh as tm
 
-    from core.cuts import CutPlane, split_skeleton
-    from core.fabricate import WIDEN, _joined_across, _sides, _widen_cuts
-    from core.parts import DecomposeParams, Part
+    from core.fabrication.cuts import CutPlane, split_skeleton
+    from core.fabrication.fabricate import WIDEN, _joined_across, _sides, _widen_cuts
+    from core.decomposition.parts import DecomposeParams
+    from core.geometry.part import Part
 
     def bar(x0: float) -> Part:
         box = tm.creation.box(extents=[24.0, 3.0, 40.0])
@@ -228,7 +229,7 @@ def test_a_cut_too_narrow_for_its_arm_is_widened_on_that_piece_only():
 
 @pytest.fixture(scope="module")
 def mould_fab(dec):
-    from core.parts import DecomposeParams
+    from core.decomposition.parts import DecomposeParams
 
     mould = decompose(dec.tessellation, DecomposeParams(mould=True), backend("numpy"))
     return fabricate(mould, FabricateParams(build_volume=(200.0, 200.0, 120.0), connector="snap", spacing=3.0))
@@ -238,10 +239,10 @@ def test_the_mould_variants_shells_are_held_by_snaps_in_pockets(fab, mould_fab):
     """Without steps, snaps on the shells' sides catch in pockets of the skeleton's wall: each nub
     reaches into where the wall was (so pulling the shell out meets it), is clear of the
     skeleton as built (its pocket took the wall there), and its beam is cut free of the shell."""
-    from core.connectors import MIN_WALL
-    from core.fabfiles import MIN_SNAPS, fabrication_report
-    from core.parts import _stl_manifold
-    from core.shell_snaps import snap_solids
+    from core.geometry.pa12 import MIN_WALL
+    from core.output.fabfiles import MIN_SNAPS, fabrication_report
+    from core.geometry.part import stl_manifold
+    from core.decomposition.shell_snaps import snap_solids
 
     assert fabrication_report(fab)["shell_snaps"] is None and fabrication_report(fab)["warnings"] == []  # steps
     dec = mould_fab.decomposition
@@ -257,7 +258,7 @@ def test_the_mould_variants_shells_are_held_by_snaps_in_pockets(fab, mould_fab):
     loose = [lab for p, lab in zip(mould_fab.parts, mould_fab.labels) if p.cell >= 0 and per_cell[p.cell] < MIN_SNAPS]
     assert bool(loose) == bool(fabrication_report(mould_fab)["warnings"])
     def placed(mesh, frame):
-        return _stl_manifold(mesh.vertices @ frame[:3, :3].T + frame[:3, 3], mesh.faces)
+        return stl_manifold(mesh.vertices @ frame[:3, :3].T + frame[:3, 3], mesh.faces)
 
     skeleton = dec.skeleton[0].manifold()
     pieces = [p.manifold() for p, k in zip(mould_fab.parts, mould_fab.kinds) if k == "junction"]
@@ -280,7 +281,7 @@ def test_shell_snap_breps_are_the_solids_built(mould_fab, tmp_path):
     """What FreeCAD shows of a shell snap (BREP text) is the solid joined to the parts."""
     import cadquery as cq
 
-    from core.shell_snaps import snap_breps, snap_solids
+    from core.decomposition.shell_snaps import snap_breps, snap_solids
 
     dec, snap = mould_fab.decomposition, mould_fab.shell_snaps[0]
     args = (dec.params.shell, snap.gap, dec.params.clearance)
@@ -302,8 +303,8 @@ def test_parts_touching_themselves_are_parted_for_their_stl():
     import manifold3d as m3d
     import trimesh as tm
 
-    from core.parts import Part, stl_safe
-    from core.solids import float32_coincident, reads_closed_as_stl
+    from core.geometry.part import Part, stl_safe
+    from core.geometry.solids import float32_coincident, reads_closed_as_stl
 
     man = m3d.Manifold.cube([10.0, 10.0, 10.0]) + m3d.Manifold.cube([10.0, 10.0, 10.0]).translate([10.0, 10.0, 0.0])
     mesh = man.to_mesh64()

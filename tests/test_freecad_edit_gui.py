@@ -34,10 +34,10 @@ from freecad_workbench import paths
 @pytest.fixture
 def editor():
     """A fresh editor: 10 cells on an icosphere of radius 20 mm (642 vertices), numpy."""
-    from core.editor import TessellationEditor
+    from core.editing.editor import TessellationEditor
     from core.fields import get_backend
-    from core.models import icosphere
-    from core.tessellation import MeshContext, TessellationOptions, tessellate
+    from core.mesh.models import icosphere
+    from core.tessellation.tessellate import MeshContext, TessellationOptions, tessellate
 
     vertices, faces = icosphere(3)
     ctx = MeshContext(vertices * 20.0, faces)
@@ -218,8 +218,8 @@ class _Group:
 
 
 def test_defaults_fall_back_to_the_engine():
-    from core.fabricate import FabricateParams
-    from core.parts import DecomposeParams
+    from core.fabrication.fabricate import FabricateParams
+    from core.decomposition.parts import DecomposeParams
 
     from freecad_workbench.gui import preferences
 
@@ -309,7 +309,7 @@ def run():
         FreeCADGui.activateWorkbench("TesseraWorkbench")
         result["workbench"] = FreeCADGui.activeWorkbench().name()
         import numpy as np
-        from core.models import default_model
+        from core.mesh.models import default_model
         from freecad_workbench import api
         from freecad_workbench.features.meshconv import freecad_mesh
         from freecad_workbench.gui import preferences, task_edit

@@ -88,7 +88,7 @@ try:
     import Mesh, Part
     import manifold3d as m3d
     from core.errors import ParameterError
-    from core.models import default_model
+    from core.mesh.models import default_model
     from freecad_workbench import api
     from freecad_workbench.features.fabrication import placed_mesh
     from freecad_workbench.features.meshconv import freecad_mesh
@@ -285,8 +285,8 @@ def _check_parts(parts: list, what: str) -> None:
 
 
 def test_static_commands_and_choices():
-    from core.fabricate import FabricateParams
-    from core.parts import DecomposeParams
+    from core.fabrication.fabricate import FabricateParams
+    from core.decomposition.parts import DecomposeParams
 
     tree = ast.parse((ROOT / "freecad_workbench" / "gui" / "commands.py").read_text())
     values = {t.id: node.value for node in tree.body if isinstance(node, (ast.Assign, ast.AnnAssign))
@@ -513,7 +513,7 @@ def active(name):
 def run():
     try:
         FreeCADGui.activateWorkbench("TesseraWorkbench")
-        from core.models import default_model
+        from core.mesh.models import default_model
         from freecad_workbench import api
         from freecad_workbench.features.meshconv import freecad_mesh
 

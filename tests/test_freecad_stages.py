@@ -46,7 +46,7 @@ MODEL, SIZE = sys.argv[4], float(sys.argv[5])
 out = {}
 try:
     from core.errors import ParameterError
-    from core.mesh import load_mesh
+    from core.mesh.intake import load_mesh
     from freecad_workbench.features.meshconv import freecad_mesh
 
     mesh = load_mesh(MODEL)

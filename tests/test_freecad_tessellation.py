@@ -69,7 +69,7 @@ def _literal(path: Path, name: str):
 
 def test_feature_choices_mirror_the_engine():
     from core.fields import BACKENDS
-    from core.seeds import PLACEMENTS
+    from core.tessellation.seeds import PLACEMENTS
 
     path = FEATURES / "tessellation.py"
     assert tuple(_literal(path, "PLACEMENTS")) == tuple(PLACEMENTS)
@@ -392,7 +392,7 @@ def run():
         FreeCADGui.activateWorkbench("TesseraWorkbench")
         result["workbench"] = FreeCADGui.activeWorkbench().name()
         import Mesh
-        from core.models import default_model
+        from core.mesh.models import default_model
         from freecad_workbench.features.meshconv import freecad_mesh
         from freecad_workbench.gui import task_tessellate
 

@@ -2,9 +2,9 @@
 
 import numpy as np
 
-from core.geodesic import edge_graph, graph_voronoi, insert_seed_bounded
-from core.models import icosphere
-from core.operators import edges_unique
+from core.mesh.geodesic import edge_graph, graph_voronoi, insert_seed_bounded
+from core.mesh.models import icosphere
+from core.mesh.operators import edges_unique
 
 
 def test_bounded_insert_equals_recomputed_voronoi():

@@ -38,7 +38,7 @@ def test_backends_agree(model):
 @requires_opencl
 def test_opencl_is_deterministic():
     from conftest import backend
-    from core.tessellation import TessellationOptions, tessellate
+    from core.tessellation.tessellate import TessellationOptions, tessellate
 
     ctx = load_context("ring-arm")
     opts = TessellationOptions(cells=30, seed=7, backend="opencl")
@@ -50,7 +50,7 @@ def test_opencl_is_deterministic():
 
 def test_numpy_is_deterministic_and_seed_dependent():
     from core.fields import get_backend
-    from core.tessellation import TessellationOptions, tessellate
+    from core.tessellation.tessellate import TessellationOptions, tessellate
 
     ctx = load_context("cad-part")
     be = get_backend("numpy")
@@ -77,7 +77,7 @@ def test_band_is_narrow():
 
 def test_time_step_is_scale_invariant():
     from core.fields import GrowthProblem
-    from core.models import icosphere
+    from core.mesh.models import icosphere
 
     v, f = icosphere(4)
     small = GrowthProblem.build(v * 0.01, f)

@@ -3,8 +3,8 @@
 import numpy as np
 import trimesh
 
-from core.isolines import isoline_segments, split_by_level, turning_per_length
-from core.models import icosphere
+from core.geometry.isolines import isoline_segments, split_by_level, turning_per_length
+from core.mesh.models import icosphere
 
 
 def _sphere():
@@ -77,8 +77,8 @@ def test_exact_crossings_lie_on_a_curved_level_and_kept_roots_change_nothing():
 def test_a_layouts_open_boundary_follows_its_cuts():
     """An open surface (a sphere less a cap) cut at two offsets: the open boundary each cut
     layout carries is the boundary its faces have, halves of crossed hole edges included."""
-    from core.inlay import _split_open
-    from core.solids import boundary_edges
+    from core.decomposition.inlay import _split_open
+    from core.geometry.solids import boundary_edges
 
     v, f = _sphere()
     f = f[v[f].mean(axis=1)[:, 2] < 35.0]                     # a hole at the top

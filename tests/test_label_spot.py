@@ -1,13 +1,13 @@
-"""Where labels go (core.label_spot): layouts on one to three lines, the reading direction along
+"""Where labels go (core.fabrication.label_spot): layouts on one to three lines, the reading direction along
 a part's inner side, and a clear reason when no spot carries the label."""
 
 import numpy as np
 import pytest
 import trimesh
 
-from core import emboss
+from core.fabrication import emboss
 from core.errors import TesseraError
-from core.label_spot import find_label_spot, line_layouts
+from core.fabrication.label_spot import find_label_spot, line_layouts
 
 pytest.importorskip("manifold3d", reason="labels need manifold3d (pip install manifold3d)")
 

@@ -1,4 +1,4 @@
-"""Spectral assembly labels (core.labels): Fiedler vector, orders, wavefront, label text."""
+"""Spectral assembly labels (core.fabrication.labels): Fiedler vector, orders, wavefront, label text."""
 
 from __future__ import annotations
 
@@ -13,8 +13,9 @@ import trimesh
 from scipy.spatial import cKDTree
 from scipy.stats import spearmanr
 
-from core import labels, topology
-from core import operators as ops
+from core.fabrication import labels
+from core.tessellation import topology
+from core.mesh import operators as ops
 from core.errors import ParameterError, TesseraError
 
 pytest.importorskip("pyamg", reason="the Fiedler vector needs pyamg (pip install pyamg)")

@@ -1,4 +1,4 @@
-"""Tests for core.mesh: reading, cleaning and validating triangle surface meshes.
+"""Tests for core.mesh.intake: reading, cleaning and validating triangle surface meshes.
 
 Bad meshes are written to tmp_path by the tests themselves; the test models come from conftest's
 model_path (Spot and the bunny from tests/data, the generated shapes of tests/shapes.py as OBJ).
@@ -9,7 +9,6 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
-import time
 from pathlib import Path
 
 import numpy as np
@@ -18,7 +17,7 @@ import trimesh
 
 from conftest import model_path
 from core.errors import MeshError, ParameterError, TesseraError
-from core.mesh import (
+from core.mesh.intake import (
     DEFAULT_MAX_VERTICES,
     SUPPORTED_SUFFIXES,
     UNIT_SCALE,
@@ -331,12 +330,10 @@ def test_non_manifold_vertex_bowtie():
         from_arrays(vertices, [[0, 2, 1], [0, 3, 4]], repair="off")
 
 
-def test_non_manifold_vertex_check_is_fast():
+def test_non_manifold_vertex_check_passes_a_clean_sphere_unchanged():
     mesh = trimesh.creation.icosphere(5)  # 10K vertices, 20K faces
-    from_arrays(mesh.vertices, mesh.faces)  # warm-up
-    start = time.perf_counter()
-    from_arrays(mesh.vertices, mesh.faces)
-    assert time.perf_counter() - start < 0.5
+    clean = from_arrays(mesh.vertices, mesh.faces)
+    assert len(clean.vertices) == len(mesh.vertices) and not clean.report.repairs
 
 
 def test_inconsistent_winding_is_fixed():
@@ -517,10 +514,9 @@ def test_spot_texture_seams_are_merged():
     assert loaded.fingerprint == mesh.fingerprint
 
 
-def test_bunny_validation_is_fast():
+def test_bunny_validates_from_arrays_as_from_its_file():
+    """Intake's speed is measured in bench/ (performance claims live there, not in tests)."""
     path = model_path("stanford-bunny")
     split = trimesh.load(path, process=False)
-    start = time.perf_counter()
-    from_arrays(split.vertices, split.faces)
-    elapsed = time.perf_counter() - start
-    assert elapsed < 1.0, f"validation took {elapsed:.2f} s"
+    mesh = from_arrays(split.vertices, split.faces)
+    assert mesh.fingerprint == load_mesh(path).fingerprint

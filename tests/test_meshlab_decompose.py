@@ -21,13 +21,13 @@ pytest.importorskip("manifold3d", reason="decomposition needs manifold3d (pip in
 
 import meshlab_filters as tf  # noqa: E402
 from conftest import read_ply_vertices  # noqa: E402
-from core.decompose import decompose as core_decompose  # noqa: E402
+from core.decomposition.decompose import decompose as core_decompose  # noqa: E402
 from core.errors import TesseraError  # noqa: E402
 from core.fields import get_backend  # noqa: E402
-from core.models import default_model, icosphere  # noqa: E402
-from core.parts import DecomposeParams  # noqa: E402
-from core.tessellation import MeshContext, TessellationOptions  # noqa: E402
-from core.tessellation import tessellate as core_tessellate  # noqa: E402
+from core.mesh.models import default_model, icosphere  # noqa: E402
+from core.decomposition.parts import DecomposeParams  # noqa: E402
+from core.tessellation.tessellate import MeshContext, TessellationOptions  # noqa: E402
+from core.tessellation.tessellate import tessellate as core_tessellate  # noqa: E402
 from meshlab_filters.__main__ import main as filters_main  # noqa: E402
 from meshlab_filters.decompose import decompose, part_layers  # noqa: E402
 from meshlab_filters.registry import FilterParameterError  # noqa: E402

@@ -23,17 +23,17 @@ pytest.importorskip("manifold3d", reason="fabrication needs manifold3d (pip inst
 
 import meshlab_filters as tf  # noqa: E402
 from conftest import read_ply_vertices  # noqa: E402
-from core.decompose import decompose as core_decompose  # noqa: E402
+from core.decomposition.decompose import decompose as core_decompose  # noqa: E402
 from core.errors import ParameterError, TesseraError  # noqa: E402
-from core.fabfiles import KIND_COLORS  # noqa: E402
-from core.fabricate import FabricateParams  # noqa: E402
-from core.fabricate import fabricate as core_fabricate  # noqa: E402
+from core.output.fabfiles import KIND_COLORS  # noqa: E402
+from core.fabrication.fabricate import FabricateParams  # noqa: E402
+from core.fabrication.fabricate import fabricate as core_fabricate  # noqa: E402
 from core.fields import get_backend  # noqa: E402
-from core.models import default_model, icosphere  # noqa: E402
-from core.parts import DecomposeParams  # noqa: E402
-from core.tessellation import MeshContext, TessellationOptions  # noqa: E402
-from core.tessellation import tessellate as core_tessellate  # noqa: E402
-from core.fabfiles import fabrication_report  # noqa: E402
+from core.mesh.models import default_model, icosphere  # noqa: E402
+from core.decomposition.parts import DecomposeParams  # noqa: E402
+from core.tessellation.tessellate import MeshContext, TessellationOptions  # noqa: E402
+from core.tessellation.tessellate import tessellate as core_tessellate  # noqa: E402
+from core.output.fabfiles import fabrication_report  # noqa: E402
 from meshlab_filters.fabricate import _parameter_error, fabricate, fabrication_layers  # noqa: E402
 from meshlab_filters.registry import FilterParameterError  # noqa: E402
 

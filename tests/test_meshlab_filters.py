@@ -22,8 +22,8 @@ pymeshlab = pytest.importorskip("pymeshlab", reason="pymeshlab is not installed 
 import meshlab_filters as tf  # noqa: E402
 from conftest import model_path, read_ply_vertices  # noqa: E402
 from core.errors import MeshError, TesseraError  # noqa: E402
-from core.mesh import from_arrays  # noqa: E402
-from core.models import icosphere  # noqa: E402
+from core.mesh.intake import from_arrays  # noqa: E402
+from core.mesh.models import icosphere  # noqa: E402
 from meshlab_filters.__main__ import main as filters_main  # noqa: E402
 from meshlab_filters.registry import FilterParameterError  # noqa: E402
 

@@ -1,4 +1,4 @@
-"""Packing parts into build volumes (core.packing) and writing them out (core.export)."""
+"""Packing parts into build volumes (core.fabrication.packing) and writing them out (core.output.export)."""
 
 from __future__ import annotations
 
@@ -11,8 +11,9 @@ m3d = pytest.importorskip("manifold3d")
 trimesh = pytest.importorskip("trimesh")
 
 from core.errors import ParameterError  # noqa: E402
-from core.export import write_3mf, write_build_3mf, write_stl  # noqa: E402
-from core.packing import Packing, Build, apply_transform, check_packing, mesh_volume, pack  # noqa: E402
+from core.output.export import write_3mf, write_build_3mf, write_stl  # noqa: E402
+from core.fabrication.packing import Packing, Build, apply_transform, mesh_volume, pack  # noqa: E402
+from core.fabrication.packing_check import check_packing  # noqa: E402
 
 SPACING = 3.0
 VOLUME = (100.0, 80.0, 25.0)  # the mixed parts need two of these
@@ -137,7 +138,7 @@ def test_nested_bowls_beat_their_boxes():
 
 
 def test_open_surfaces_and_named_parts():
-    """Objects with vertices, faces and name (like core.parts.Part) are taken as they are; an open
+    """Objects with vertices, faces and name (like core.geometry.part.Part) are taken as they are; an open
     surface (no inside) is packed by all its triangles, still ``spacing`` apart."""
 
     class Named:

@@ -7,12 +7,12 @@ import trimesh
 
 from conftest import backend, load_context
 from core.errors import ParameterError, TesseraError
-from core.tessellation import TessellationOptions, tessellate
+from core.tessellation.tessellate import TessellationOptions, tessellate
 
 m3d = pytest.importorskip("manifold3d", reason="manifold3d checks solids (pip install manifold3d)")
 
-from core.decompose import check_room, decompose  # noqa: E402
-from core.parts import DecomposeParams  # noqa: E402
+from core.decomposition.decompose import check_room, decompose  # noqa: E402
+from core.decomposition.parts import DecomposeParams  # noqa: E402
 
 PARAMS = DecomposeParams(border=4.0, shell=1.0, steps=2, rise=1.0, inlay=1.5, clearance=0.4)
 
@@ -97,7 +97,7 @@ def test_report_compares_with_a_solid_skin(dec):
 
 
 def test_mould_variant_has_no_steps(tess):
-    from core.decompose import MOULD_NOT_HELD
+    from core.decomposition.decompose import MOULD_NOT_HELD
 
     d = decompose(tess, DecomposeParams(mould=True), backend("numpy"))
     assert len(d.skeleton) == 1 and _manifold(d.skeleton[0]).genus() == tess.n_cells - 1
@@ -111,13 +111,13 @@ def test_bad_parameters_are_refused_before_any_work(tess, monkeypatch):
                 {"rise": float("nan")}, {"steps": 1.5}):
         with pytest.raises(ParameterError):
             DecomposeParams(**bad)
-    import core.decompose as module
+    import core.decomposition.decompose as module
 
     monkeypatch.setattr(module, "retract", lambda *a, **k: pytest.fail("retraction ran before the check"))
     with pytest.raises(ParameterError, match="too small"):
         decompose(tess, DecomposeParams(border=30.0), backend("numpy"))
     # room for the border and an opening, not for ten steps reaching under the shells
-    from core.reversal import border_distance, cell_depth
+    from core.decomposition.reversal import border_distance, cell_depth
 
     border = 2 * (float(cell_depth(tess, border_distance(tess)).min()) - 1.0 - 0.4 - 1.0)
     with pytest.raises(ParameterError, match="fewer --steps"):
@@ -156,7 +156,7 @@ def test_cells_too_small_for_an_opening_get_a_floor(tess):
     closed solids keeping the clearance. (Three steps and a 0.8 mm clearance: the border leaves
     the smallest cell 3.5 mm from its retracted border to its centre, where 3 x 1.07 + 1 mm
     would be needed for an opening and 2 x 1.07 + 1 for a floor.)"""
-    from core.reversal import border_distance, cell_depth
+    from core.decomposition.reversal import border_distance, cell_depth
 
     depth = cell_depth(tess, border_distance(tess))
     smallest = int(np.argmin(depth))
@@ -192,7 +192,7 @@ def test_depth_limit_tells_a_thin_wall_from_a_convex_crease():
     the fold depth limits, not the wall."""
     import trimesh
 
-    from core.solids import depth_limit, fold_depth, offset_directions
+    from core.geometry.solids import depth_limit, fold_depth, offset_directions
 
     for thickness in (3.0, 20.0):
         box = trimesh.creation.box((40.0, 40.0, thickness))
@@ -214,9 +214,9 @@ def test_depth_limit_tells_a_thin_wall_from_a_convex_crease():
 def test_true_depth_scale_puts_leaning_offsets_at_their_depth():
     """On a sphere of radius 20 mm, directions leaning 30 degrees off the normal reach only
     cos(30) of the depth; the scale brings a 1 mm offset back to 1 mm from the surface."""
-    from core.models import icosphere
-    from core.distance import TriangleDistance
-    from core.solids import true_depth_scale, vertex_normals
+    from core.mesh.models import icosphere
+    from core.geometry.distance import TriangleDistance
+    from core.geometry.solids import true_depth_scale, vertex_normals
 
     v, f = icosphere(4)
     v = v * (20.0 / np.linalg.norm(v, axis=1).mean())
@@ -239,9 +239,9 @@ def test_a_shell_touching_the_skeleton_is_refused_by_name():
     skeleton is refused with its name; 0.45 mm away it passes and reads as the clearance."""
     import trimesh
 
-    from core.decompose import _exact_gap
+    from core.decomposition.decompose import _exact_gap
     from core.errors import TesseraError
-    from core.parts import Part
+    from core.decomposition.parts import Part
 
     def box(name, x0):
         b = trimesh.creation.box((10.0, 10.0, 2.0))

@@ -12,9 +12,9 @@ from conftest import backend, model_path
 
 m3d = pytest.importorskip("manifold3d", reason="manifold3d checks solids (pip install manifold3d)")
 
-from core.decompose import decompose  # noqa: E402
-from core.mesh import load_mesh  # noqa: E402
-from core.tessellation import MeshContext, TessellationOptions, tessellate  # noqa: E402
+from core.decomposition.decompose import decompose  # noqa: E402
+from core.mesh.intake import load_mesh  # noqa: E402
+from core.tessellation.tessellate import MeshContext, TessellationOptions, tessellate  # noqa: E402
 
 
 def _model(name: str, size: float, cells: int):

@@ -8,7 +8,9 @@ import trimesh
 from PIL import Image
 from scipy.spatial import Delaunay
 
-from core import colors, models, render
+from core.output import colors
+from core.mesh import models
+from core.output import render
 from core.errors import ParameterError
 
 

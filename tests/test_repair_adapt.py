@@ -1,4 +1,4 @@
-"""Repair on intake (core.repair, core.mesh) and local adaptation of a decomposition (core.adapt)."""
+"""Repair on intake (core.mesh.repair, core.mesh.intake) and local adaptation of a decomposition (core.decomposition.adapt)."""
 
 from __future__ import annotations
 
@@ -9,8 +9,8 @@ import pytest
 import trimesh
 
 from core.errors import MeshError, Misfit
-from core.mesh import from_arrays, load_mesh, rescale
-from core.repair import SPLIT_SHIFT
+from core.mesh.intake import from_arrays, load_mesh, rescale
+from core.mesh.repair import SPLIT_SHIFT
 
 
 def edge_uses(faces: np.ndarray) -> np.ndarray:
@@ -110,11 +110,11 @@ def test_a_model_in_unit_scale_is_warned_about_and_rescale_keeps_the_report():
 def crowded():
     """The built-in vase at 50 mm with 30 random cells: three of them too small for the 4 mm
     border and the steps (the rest fit)."""
-    from core.decompose import MIN_OPENING, room_in_cells
+    from core.decomposition.decompose import MIN_OPENING, room_in_cells
     from core.fields import get_backend
-    from core.models import default_model
-    from core.parts import DecomposeParams
-    from core.tessellation import MeshContext, TessellationOptions, tessellate
+    from core.mesh.models import default_model
+    from core.decomposition.parts import DecomposeParams
+    from core.tessellation.tessellate import MeshContext, TessellationOptions, tessellate
 
     backend = get_backend("auto")
     mesh = rescale(from_arrays(*default_model()), 50.0)
@@ -126,7 +126,7 @@ def crowded():
 
 
 def test_strict_refuses_the_crowded_cell(crowded):
-    from core.decompose import decompose
+    from core.decomposition.decompose import decompose
 
     tess, backend = crowded
     with pytest.raises(Misfit, match="too small.*--size MM: it is 50 mm across") as err:
@@ -135,7 +135,7 @@ def test_strict_refuses_the_crowded_cell(crowded):
 
 
 def test_default_adapts_where_the_cell_is_crowded_and_keeps_the_rest(crowded):
-    from core.decompose import decompose
+    from core.decomposition.decompose import decompose
 
     tess, backend = crowded
     dec = decompose(tess, backend=backend)
@@ -155,8 +155,8 @@ def test_default_adapts_where_the_cell_is_crowded_and_keeps_the_rest(crowded):
 def test_shells_thin_where_the_room_is_short_and_strict_refuses(crowded):
     from dataclasses import replace
 
-    from core.decompose import decompose
-    from core.parts import MIN_SHELL, shell_parts
+    from core.decomposition.decompose import decompose
+    from core.decomposition.parts import MIN_SHELL, shell_parts
 
     tess, backend = crowded
     dec = decompose(tess, backend=backend)
@@ -180,12 +180,12 @@ def test_shells_thin_where_the_room_is_short_and_strict_refuses(crowded):
 def test_a_closed_cell_keeps_the_border_widths_finite_for_the_cuts():
     """The built-in vase at 30 mm with 8 cells and a 3 mm shell: one cell bends too sharply for
     its shell and is closed; the border widths the cuts are sized from stay those asked for."""
-    from core.decompose import decompose
-    from core.fabricate import FabricateParams, cut_skeleton
+    from core.decomposition.decompose import decompose
+    from core.fabrication.fabricate import FabricateParams, cut_skeleton
     from core.fields import get_backend
-    from core.models import default_model
-    from core.parts import DecomposeParams
-    from core.tessellation import MeshContext, TessellationOptions, tessellate
+    from core.mesh.models import default_model
+    from core.decomposition.parts import DecomposeParams
+    from core.tessellation.tessellate import MeshContext, TessellationOptions, tessellate
 
     backend = get_backend("numpy")
     mesh = rescale(from_arrays(*default_model()), 30.0)
@@ -202,8 +202,8 @@ def test_a_skeleton_piece_spread_over_many_cells_still_borders_one():
     arms) gets the cell it lies over most: its label must never be 'J0'."""
     from types import SimpleNamespace
 
-    from core.fabricate import _cells_touched
-    from core.parts import Part
+    from core.fabrication.fabricate import _cells_touched
+    from core.decomposition.parts import Part
 
     grid = np.stack(np.meshgrid(np.arange(40.0), np.arange(40.0), [0.0]), -1).reshape(-1, 3)
     labels = (np.arange(len(grid)) % 30).astype(np.int32)           # 30 cells, 3.3% each

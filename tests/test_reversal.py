@@ -6,9 +6,9 @@ import trimesh
 
 from conftest import backend, load_context
 from core.errors import ParameterError
-from core.isolines import isoline_segments, split_by_level, turning_per_length
-from core.reversal import border_distance, retract
-from core.tessellation import TessellationOptions, tessellate
+from core.geometry.isolines import isoline_segments, split_by_level, turning_per_length
+from core.decomposition.reversal import border_distance, retract
+from core.tessellation.tessellate import TessellationOptions, tessellate
 
 
 @pytest.fixture(scope="module")
@@ -58,8 +58,8 @@ def test_a_border_that_stops_moving_keeps_what_it_reached():
     """16 random cells on the built-in vase: two borders stop at about 2.8 mm of the 4 asked
     (held where their cells meet frozen neighbours); the retraction ends at once instead of
     running out its step budget, and reports the widths reached."""
-    from core.models import default_model
-    from core.tessellation import MeshContext
+    from core.mesh.models import default_model
+    from core.tessellation.tessellate import MeshContext
 
     v, f = default_model()
     t = tessellate(MeshContext(v, f), TessellationOptions(cells=16, placement="random"), backend=backend("numpy"))

@@ -10,8 +10,8 @@ from conftest import backend, load_context, tessellation
 
 
 def _mesh_arrays(vertices, faces):
-    from core import operators as ops
-    from core import seeds as seeding
+    from core.mesh import operators as ops
+    from core.tessellation import seeds as seeding
 
     mass = ops.lumped_mass(vertices, faces)
     comp = seeding.vertex_components(len(vertices), ops.edges_unique(faces))
@@ -21,7 +21,7 @@ def _mesh_arrays(vertices, faces):
 @pytest.fixture(scope="module")
 def sphere():
     """ico4, radius 50 mm: (vertices, mass, component)."""
-    from core.models import icosphere
+    from core.mesh.models import icosphere
 
     v, f = icosphere(4)
     mass, comp = _mesh_arrays(v, f)
@@ -31,7 +31,7 @@ def sphere():
 @pytest.fixture(scope="module")
 def two_spheres():
     """Two disjoint ico3 spheres with the same vertex count, radii 50 and 25 (area 4 : 1)."""
-    from core.models import icosphere
+    from core.mesh.models import icosphere
 
     v1, f1 = icosphere(3, radius=50.0)
     v2, f2 = icosphere(3, radius=25.0)
@@ -47,7 +47,7 @@ def two_spheres():
 
 
 def test_random_seeds_distinct_and_deterministic(sphere):
-    from core.seeds import random_seeds
+    from core.tessellation.seeds import random_seeds
 
     _, mass, comp = sphere
     one = random_seeds(mass, comp, 60, seed=11)
@@ -59,7 +59,7 @@ def test_random_seeds_distinct_and_deterministic(sphere):
 
 
 def test_random_seeds_cover_every_vertex_when_asked(sphere):
-    from core.seeds import random_seeds
+    from core.tessellation.seeds import random_seeds
 
     _, mass, comp = sphere
     everything = random_seeds(mass, comp, len(mass), seed=0)
@@ -68,7 +68,7 @@ def test_random_seeds_cover_every_vertex_when_asked(sphere):
 
 @pytest.mark.parametrize("cells", [2, 5, 21, 41, 100])
 def test_random_seeds_shared_among_components_by_area(two_spheres, cells):
-    from core.seeds import random_seeds, seeds_per_component
+    from core.tessellation.seeds import random_seeds, seeds_per_component
 
     _, mass, comp = two_spheres
     s = random_seeds(mass, comp, cells, seed=3)
@@ -83,7 +83,7 @@ def test_random_seeds_shared_among_components_by_area(two_spheres, cells):
 
 def test_random_seeds_follow_vertex_area():
     """Seeds are drawn by area, not by vertex count: a densely meshed strip gets few seeds."""
-    from core.seeds import random_seeds
+    from core.tessellation.seeds import random_seeds
 
     xs = np.r_[np.linspace(0.0, 1.0, 21), np.linspace(1.5, 11.0, 20)]  # 21 columns over 1 mm, 20 over 10 mm
     ys = np.linspace(0.0, 1.0, 4)
@@ -104,7 +104,7 @@ def test_random_seeds_follow_vertex_area():
 
 
 def test_fewer_cells_than_components_gives_each_component_one(two_spheres, caplog):
-    from core.seeds import random_seeds, voxel_seeds
+    from core.tessellation.seeds import random_seeds, voxel_seeds
 
     v, mass, comp = two_spheres
     with caplog.at_level("WARNING", logger="tessera"):
@@ -117,7 +117,7 @@ def test_fewer_cells_than_components_gives_each_component_one(two_spheres, caplo
 def test_pieces_too_small_for_a_cell_are_set_aside_closed_ones_kept():
     import trimesh
 
-    from core.pieces import set_aside_small_pieces
+    from core.decomposition.pieces import set_aside_small_pieces
 
     body = trimesh.creation.icosphere(3, radius=50.0)
     eye = trimesh.creation.icosphere(1, radius=3.0).apply_translation([0, 0, 60])
@@ -136,7 +136,7 @@ def test_pieces_too_small_for_a_cell_are_set_aside_closed_ones_kept():
 
 def test_more_cells_than_a_component_has_vertices(two_spheres):
     from core.errors import ParameterError
-    from core.seeds import random_seeds
+    from core.tessellation.seeds import random_seeds
 
     v, mass, comp = two_spheres
     # 642 vertices per sphere: 1000 cells would put about 800 on the big one
@@ -146,8 +146,8 @@ def test_more_cells_than_a_component_has_vertices(two_spheres):
 
 def test_tessellate_seeds_every_component():
     from core.fields import get_backend
-    from core.models import icosphere
-    from core.tessellation import MeshContext, TessellationOptions, tessellate
+    from core.mesh.models import icosphere
+    from core.tessellation.tessellate import MeshContext, TessellationOptions, tessellate
 
     v1, f1 = icosphere(2, radius=30.0)
     v2, f2 = icosphere(2, radius=15.0)
@@ -165,7 +165,7 @@ def test_tessellate_seeds_every_component():
 
 
 def test_voxel_seeds_exact_count_distinct_deterministic(sphere, two_spheres):
-    from core.seeds import seeds_per_component, voxel_seeds
+    from core.tessellation.seeds import seeds_per_component, voxel_seeds
 
     for v, mass, comp in (sphere, two_spheres):
         for n in (2, 3, 7, 12, 25, 50, 97):
@@ -180,7 +180,7 @@ def test_voxel_seeds_exact_count_distinct_deterministic(sphere, two_spheres):
 @pytest.mark.parametrize("cells", [8, 12, 20,
                                    30, 50])
 def test_voxel_seeds_are_spread(sphere, cells):
-    from core.seeds import voxel_seeds
+    from core.tessellation.seeds import voxel_seeds
 
     v, mass, comp = sphere
     s = voxel_seeds(v, mass, comp, cells)
@@ -200,7 +200,7 @@ def _cv(tess) -> float:
 
 
 def test_lloyd_evens_out_cell_areas():
-    from core.tessellation import TessellationOptions, tessellate
+    from core.tessellation.tessellate import TessellationOptions, tessellate
 
     ctx, be = load_context("ico4"), backend("numpy")
     run = {}
@@ -221,7 +221,7 @@ def test_lloyd_evens_out_cell_areas():
 
 
 def test_lloyd_with_zero_iterations_is_the_voxel_start():
-    from core.tessellation import TessellationOptions, tessellate
+    from core.tessellation.tessellate import TessellationOptions, tessellate
 
     ctx, be = load_context("ico3"), backend("numpy")
     a = tessellate(ctx, TessellationOptions(cells=10, placement="lloyd", lloyd_iters=0), backend=be)
@@ -231,7 +231,7 @@ def test_lloyd_with_zero_iterations_is_the_voxel_start():
 
 def test_bad_placement_options():
     from core.errors import ParameterError
-    from core.tessellation import TessellationOptions
+    from core.tessellation.tessellate import TessellationOptions
 
     with pytest.raises(ParameterError, match="--placement"):
         TessellationOptions(placement="hexagonal")
@@ -246,7 +246,7 @@ def test_bad_placement_options():
 
 
 def test_centroid_seeds_stay_in_their_cells_on_a_tessellation():
-    from core.seeds import centroid_seeds
+    from core.tessellation.seeds import centroid_seeds
 
     tess = tessellation("ico4", "numpy", 20)
     ctx = tess.context
@@ -263,7 +263,7 @@ def test_centroid_seeds_stay_in_their_cells_on_a_tessellation():
 
 def test_centroid_seeds_of_a_curved_cell():
     """A C-shaped cell's centroid is nearest to another cell's vertex; its seed stays in the C."""
-    from core.seeds import centroid_seeds
+    from core.tessellation.seeds import centroid_seeds
 
     angles = np.radians(np.arange(0, 360, 10))
     ring = np.stack([np.cos(angles), np.sin(angles), np.zeros_like(angles)], axis=1)

@@ -14,11 +14,11 @@ import pytest
 
 from conftest import backend, tessellation
 
-from core.editor import EditSettings, TessellationEditor
+from core.editing.editor import EditSettings, TessellationEditor
 from core.errors import TesseraError
-from core.mesh import from_arrays
-from core.models import icosphere
-from core.tessfile import FORMAT, VERSION, load_tess, save_tess
+from core.mesh.intake import from_arrays
+from core.mesh.models import icosphere
+from core.editing.tessfile import FORMAT, VERSION, load_tess, save_tess
 
 N_CELLS = 30
 
@@ -221,7 +221,7 @@ DAMAGE = {
     "a zip of something else": (lambda raw: _zip_of_text(), "not a readable"),
 }
 
-_LOAD_BUG = ("BUG: core/tessfile.py load_tess catches only OSError/ValueError/KeyError/BadZipFile/JSONDecodeError "
+_LOAD_BUG = ("BUG: core/editing/tessfile.py load_tess catches only OSError/ValueError/KeyError/BadZipFile/JSONDecodeError "
              "around np.load, and validates nothing after it: {}")
 DAMAGE_BUGS = {
     "empty file": (lambda raw: b"", "EOFError from np.load escapes"),

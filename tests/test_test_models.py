@@ -15,7 +15,7 @@ from scipy.sparse.csgraph import connected_components
 import conftest
 import shapes
 from conftest import DATA, model_path
-from core.mesh import from_arrays, load_mesh
+from core.mesh.intake import from_arrays, load_mesh
 
 # ------------------------------------------------------------------------------------ helpers
 

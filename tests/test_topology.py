@@ -16,7 +16,7 @@ SPHERES = [("ico3", 12), ("ico4", 20), ("ico5", 30)]
 FAST = "opencl" if opencl_available() else "numpy"
 
 _JUNCTION_MERGE = (
-    "BUG: core/topology.py junctions() joins faces that share a vertex into one junction, so two "
+    "BUG: core/tessellation/topology.py junctions() joins faces that share a vertex into one junction, so two "
     "triple points linked by a short border (one mesh edge) become one 4-cell 'junction' whose "
     "diagonal is a real dual edge; that edge then lies in only 1 junction and V - E + F is short "
     "by one per merged pair"
@@ -106,7 +106,7 @@ def test_sphere_cells_form_a_sphere_with_true_triple_points(model, cells):
 
 
 def test_junctions_hand_made_single_triple_point():
-    from core.topology import junctions
+    from core.tessellation.topology import junctions
 
     # a fan of 6 triangles around vertex 0, three cells of two triangles' rim each
     ring = np.arange(1, 7)
@@ -117,7 +117,7 @@ def test_junctions_hand_made_single_triple_point():
 
 
 def test_junctions_two_triple_points_across_one_edge():
-    from core.topology import junctions
+    from core.tessellation.topology import junctions
 
     # two triangles on the edge (0, 1); cells 0 and 2 meet across that edge
     faces = np.array([[0, 1, 2], [1, 0, 3]])
@@ -162,7 +162,7 @@ def test_ring_arm_true_triple_points(ring_arm):
 
 @pytest.mark.parametrize("model, cells", [("ico4", 20), ("cad-part", 20)])
 def test_threshold_estimate_and_cleanup(model, cells):
-    from core.topology import border_pairs, cell_adjacency, threshold_adjacency
+    from core.tessellation.topology import border_pairs, cell_adjacency, threshold_adjacency
 
     tess = tessellation(model, "numpy", cells)
     ctx = tess.context
@@ -182,7 +182,7 @@ def test_threshold_estimate_and_cleanup(model, cells):
 
 
 def test_threshold_adjacency_hand_made():
-    from core.topology import cell_adjacency, threshold_adjacency
+    from core.tessellation.topology import cell_adjacency, threshold_adjacency
 
     # two triangles (0, 1, 2) and (1, 3, 2); cell 0 at vertex 0, cell 1 at vertex 3, cell 2 at 1
     faces = np.array([[0, 1, 2], [1, 3, 2]])
@@ -207,8 +207,8 @@ def test_threshold_adjacency_hand_made():
 def test_cell_areas_and_centroids(model, cells):
     import trimesh
 
-    from core import operators as ops
-    from core.topology import cell_areas
+    from core.mesh import operators as ops
+    from core.tessellation.topology import cell_areas
 
     tess = tessellation(model, "numpy", cells)
     ctx = tess.context
@@ -244,7 +244,7 @@ def test_cells_are_connected(model, cells):
 
 
 def test_cell_components_hand_made():
-    from core.topology import cell_components
+    from core.tessellation.topology import cell_components
 
     edges = np.array([[i, i + 1] for i in range(6)])  # a path 0-1-2-3-4-5-6
     labels = np.array([0, 0, 1, 0, 2, 2, -1])
@@ -252,7 +252,7 @@ def test_cell_components_hand_made():
 
 
 def test_connected_labels_fixes_stray_vertices():
-    from core.topology import connected_labels
+    from core.tessellation.topology import connected_labels
 
     # a path 0-1-2-3-4-5-6 with a chord 3-5: vertex 4 says cell 0 but only touches cell 1
     edges = np.array([[i, i + 1] for i in range(6)] + [[3, 5]])
@@ -270,7 +270,7 @@ def test_connected_labels_fixes_stray_vertices():
 
 
 def test_connected_labels_picks_the_larger_field():
-    from core.topology import connected_labels
+    from core.tessellation.topology import connected_labels
 
     # a star: centre 0 joined to 1 (cell 0's seed) and 2 (cell 1's seed); 3 (cell 2's seed)
     # hangs off 2. The centre says cell 2 but is cut off from cell 2's seed.
@@ -288,7 +288,7 @@ def test_connected_labels_picks_the_larger_field():
 
 def test_connected_labels_on_a_tessellation_with_a_planted_stray():
     """A converged tessellation with one vertex relabelled far from its cell is repaired."""
-    from core.topology import connected_labels
+    from core.tessellation.topology import connected_labels
 
     tess = tessellation("ico4", "numpy", 20)
     ctx, st = tess.context, tess.state
@@ -322,7 +322,7 @@ def test_dual_to_dict_round_trips_through_json():
 
 
 def test_dual_manifold_check_hand_made():
-    from core.topology import DualMesh
+    from core.tessellation.topology import DualMesh
 
     pts = np.zeros((5, 3))
     edges = np.array([[0, 1], [0, 2], [0, 3], [0, 4], [1, 2], [1, 3], [1, 4]])

@@ -7,58 +7,18 @@ device for the whole growth; the host reads three flags only every ``check_every
 from __future__ import annotations
 
 import logging
-import os
 import time
 from importlib import resources
 
 import numpy as np
 
 from ..errors import BackendError, TesseraError
+from ..opencl import import_cl, pick_device
 from .problem import GrowthProblem
 from .state import FieldState, Pins
 from .stepping import GrowthRun, ProgressFn
 
 log = logging.getLogger("tessera")
-
-
-def _import_cl():
-    try:
-        import pyopencl as cl  # noqa: PLC0415 - optional dependency, imported when used
-    except Exception as exc:  # noqa: BLE001
-        raise BackendError(
-            f"the OpenCL backend needs pyopencl ({exc}); install it with 'pip install pyopencl' "
-            "and a driver such as 'apt-get install pocl-opencl-icd', or use --backend numpy"
-        ) from exc
-    return cl
-
-
-def list_devices() -> list[tuple[str, str]]:
-    """(platform name, device name) of every OpenCL device found; empty if none."""
-    try:
-        cl = _import_cl()
-        return [(p.name, d.name) for p in cl.get_platforms() for d in p.get_devices()]
-    except Exception:  # noqa: BLE001 - no platform at all is not an error here
-        return []
-
-
-def _pick_device(cl):
-    """GPU first, then any other device; ``TESSERA_OPENCL_DEVICE`` (substring) overrides."""
-    try:
-        platforms = cl.get_platforms()
-    except Exception as exc:  # noqa: BLE001
-        raise BackendError(f"no OpenCL platform found ({exc}); install pocl-opencl-icd or use --backend numpy") from exc
-    devices = [d for p in platforms for d in p.get_devices()]
-    if not devices:
-        raise BackendError("OpenCL platforms have no devices; install pocl-opencl-icd or use --backend numpy")
-    wanted = os.environ.get("TESSERA_OPENCL_DEVICE")
-    if wanted:
-        match = [d for d in devices if wanted.lower() in d.name.lower()]
-        if not match:
-            names = ", ".join(d.name for d in devices)
-            raise BackendError(f"TESSERA_OPENCL_DEVICE={wanted!r} matches none of: {names}")
-        return match[0]
-    gpus = [d for d in devices if d.type & cl.device_type.GPU]
-    return (gpus or devices)[0]
 
 
 class OpenCLBackend:
@@ -67,9 +27,9 @@ class OpenCLBackend:
     name = "opencl"
 
     def __init__(self, double: bool = False) -> None:
-        cl = _import_cl()
+        cl = import_cl()
         self._cl = cl
-        dev = _pick_device(cl)
+        dev = pick_device(cl)
         self.ctx = cl.Context([dev])
         self.queue = cl.CommandQueue(self.ctx)
         self.dtype = np.float64 if double else np.float32

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-from .. import operators as ops
+from ..mesh import operators as ops
 from .params import GrowthParams
 
 

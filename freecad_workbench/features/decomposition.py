@@ -2,7 +2,7 @@
 
 An ``App::DocumentObjectGroupPython`` whose proxy is :class:`Decomposition`. It links to a
 Tessellation object (``Tessellation``, an ``App::PropertyLink``, so FreeCAD's dependency graph
-recomputes it whenever the cells change), runs ``core.decompose.decompose`` on that
+recomputes it whenever the cells change), runs ``core.decomposition.decompose.decompose`` on that
 tessellation's stored state and keeps the parts as child ``Mesh::Feature`` objects in its
 ``Group``: ``skeleton`` (one per connected band) and ``shell_000`` ... (one per cell). Each child
 carries ``PartName``, ``PartCell`` and ``PartVolume`` (the engine's volume, mm^3).
@@ -17,7 +17,7 @@ Results (read-only)    ``TotalVolume``, ``ShellVolume``, ``SkeletonVolume``, ``S
 
 ``execute`` decomposes only when the tessellation's state (the content of its ``TessFile``) or a
 parameter changed: it compares a hash of both with ``InputHash``. The engine's
-``core.decompose.Decomposition`` is cached on the proxy at run time only (later stages use it:
+``core.decomposition.decompose.Decomposition`` is cached on the proxy at run time only (later stages use it:
 :meth:`Decomposition.core`); after reopening a document it is computed again when needed.
 
 This module also holds what the Fabrication feature shares with it: the stage progress of long
@@ -50,7 +50,7 @@ _HASH_VERSION = 1
 #: Dynamic property that marks a child made by a Tessera feature (its key among the siblings).
 CHILD_KEY = "TesseraKey"
 
-#: Colours (0..1) of shells and skeleton parts in the GUI, as ``core.fabfiles.KIND_COLORS``.
+#: Colours (0..1) of shells and skeleton parts in the GUI, as ``core.output.fabfiles.KIND_COLORS``.
 SHELL_COLOR = (90 / 255, 150 / 255, 210 / 255)
 SKELETON_COLOR = (190 / 255, 190 / 255, 196 / 255)
 
@@ -333,8 +333,8 @@ def file_digest(path: str) -> str:
 
 
 def decompose_params(obj):
-    """The ``core.parts.DecomposeParams`` of a Decomposition object (raises ParameterError)."""
-    from core.parts import DecomposeParams
+    """The ``core.decomposition.parts.DecomposeParams`` of a Decomposition object (raises ParameterError)."""
+    from core.decomposition.parts import DecomposeParams
 
     return DecomposeParams(border=mm(obj.Border), shell=mm(obj.Shell), steps=int(obj.Steps),
                            rise=mm(obj.Rise), inlay=mm(obj.Inlay),
@@ -446,7 +446,7 @@ class Decomposition(CachedStage):
         return len(keys - {None, PROFILE_KEY}) == obj.ShellCount + obj.SkeletonCount > 0
 
     def compute(self, obj, key: str, publish_results: bool):
-        from core.decompose import decompose
+        from core.decomposition.decompose import decompose
 
         from freecad_workbench.features.feedback import install_console_logging
         from freecad_workbench.features.tessellation import get_backend
@@ -503,7 +503,7 @@ def publish(obj, dec, seconds: float) -> None:
     obj.Status = ok_status(obj) + f", in {seconds:.1f} s"
     obj.Adaptations = [f"{a.change} ({a.why})" for a in dec.adaptations]
     if dec.adaptations:   # listed one by one in Report's "adaptations"
-        from core.adapt import summary_line
+        from core.decomposition.adapt import summary_line
 
         line = summary_line(dec.adaptations, len(dec.source_cells or dec.shells))
         obj.Status += "; " + line.split(";")[0]

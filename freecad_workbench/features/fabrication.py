@@ -2,7 +2,7 @@
 
 An ``App::DocumentObjectGroupPython`` whose proxy is :class:`Fabrication`. It links to a
 Decomposition object (``Decomposition``, an ``App::PropertyLink``), runs
-``core.fabricate.fabricate`` on that decomposition and keeps its results as generated children,
+``core.fabrication.fabricate.fabricate`` on that decomposition and keeps its results as generated children,
 four groups of them:
 
 =============  =================================================================================
@@ -11,10 +11,10 @@ four groups of them:
 ``CutPlanes``  one ``Part::Feature`` per enabled cut: the slab the cut removes (``CUT_GAP``
                thick, as wide and deep as the engine's cut), built with cadquery
 ``Connectors`` one ``Part::Feature`` per connector solid at each joined cut (``add_a``,
-               ``cut_a``, ..., ``hardware:bolt``), from ``core.connectors.connector_breps``; the
+               ``cut_a``, ..., ``hardware:bolt``), from ``core.fabrication.connectors.connector_breps``; the
                ``cut_*`` solids (what the connector removes) are hidden; without steps (the
                mould variant) also each shell snap's ``nub``, ``slot`` and ``pocket``
-               (``core.shell_snaps.snap_breps``), slot and pocket hidden
+               (``core.decomposition.shell_snaps.snap_breps``), slot and pocket hidden
 ``Builds``     one group per build volume (``build_1``, ...), holding a placed copy
                (``App::Link`` to the part in Parts, ``LinkPlacement`` from the packing; the mesh
                is stored once) of each part in it (:func:`placed_mesh`); build
@@ -30,7 +30,7 @@ Parameters: ``BuildVolume`` (three lengths), ``Cuts`` (``all``, ``fit`` or ``fil
 
 Like the Decomposition, ``execute`` fabricates only when its inputs changed (the decomposition's
 ``InputHash``, the parameters, the cuts file's content). The engine's ``Fabrication`` is a
-run-time cache on the proxy; :func:`export` writes it with ``core.fabfiles.write_fabrication``,
+run-time cache on the proxy; :func:`export` writes it with ``core.output.fabfiles.write_fabrication``,
 computing it again first when there is none (after reopening a document).
 
 Do not rename this module or the class: saved documents name them.
@@ -83,7 +83,7 @@ PROPERTIES = (
                  "arm, mm along it, degrees about the surface normal), e.g. '3-7 2.5 10 on'"),
     PropertySpec("App::PropertyString", "Connector", GROUP,
                  "Connector at each cut: bolt:M3, bolt:M3:insert, snap, pin, pin:3:separate, "
-                 "none (see core.connectors)", "snap"),
+                 "none (see core.fabrication.connectors)", "snap"),
     PropertySpec("App::PropertyLength", "Spacing", GROUP, "Gap between packed parts", 3.0),
     PropertySpec("App::PropertyBool", "Labels", GROUP,
                  "Deboss each part's number on its inner surface", True),
@@ -147,8 +147,8 @@ def cut_choice(obj) -> dict:
 
 
 def fabricate_params(obj):
-    """The ``core.fabricate.FabricateParams`` of a Fabrication object (raises ParameterError)."""
-    from core.fabricate import FabricateParams
+    """The ``core.fabrication.fabricate.FabricateParams`` of a Fabrication object (raises ParameterError)."""
+    from core.fabrication.fabricate import FabricateParams
 
     return FabricateParams(connector=str(obj.Connector).strip(), spacing=mm(obj.Spacing),
                            labels=bool(obj.Labels), **cut_choice(obj))
@@ -240,7 +240,7 @@ class Fabrication(CachedStage):
         return parts is not None and len(parts.Group) == obj.PartCount > 0
 
     def compute(self, obj, key: str, publish_results: bool):
-        from core.fabricate import fabricate
+        from core.fabrication.fabricate import fabricate
 
         from freecad_workbench.features.feedback import install_console_logging
 
@@ -329,7 +329,7 @@ def _shape_fill(text: str, info: dict, rgb, visible=None):
 def report_of(fab) -> dict:
     """The fabrication report (``report.json`` of an export, without files and previews) plus
     the parts list (``parts.json``)."""
-    from core.fabfiles import fabrication_report, part_rows
+    from core.output.fabfiles import fabrication_report, part_rows
 
     report = fabrication_report(fab)
     report["part_rows"] = part_rows(fab)
@@ -349,7 +349,7 @@ def part_children(parts, labels, kinds, found: Dict[str, object]) -> list:
 def cut_plane_children(records, half_width: float, depth: float) -> list:
     """Child specs of the enabled cuts' slabs (``Part::Feature``, cadquery BREP), with the
     cut's index, cells, outcome, parts and frame (``CutFrame``, 16 floats, row-major)."""
-    from core.cuts import CUT_GAP
+    from core.fabrication.cuts import CUT_GAP
 
     out = []
     for i, rec in enumerate(records):
@@ -370,7 +370,7 @@ def connector_children(records, connector: str, names=None) -> list:
     """Child specs of the connector solids at each joined cut (``Part::Feature``); the
     ``cut_*`` solids (what a connector removes) hidden. names : part names by index, for
     records that name their parts by index (before labelling)."""
-    from core.connectors import connector_breps
+    from core.fabrication.connectors import connector_breps
 
     out = []
     for i, frame in sorted(connector_frames(records).items()):
@@ -390,7 +390,7 @@ def shell_snap_children(dec, snaps, shells, pieces) -> list:
     shell and the pocket cut from the skeleton hidden), where the skeleton has no steps.
     dec : the Decomposition; snaps : its ``shell_snaps.ShellSnap`` list; shells, pieces : the
     shell and skeleton Parts they name (by cell, by index)."""
-    from core.shell_snaps import snap_breps
+    from core.decomposition.shell_snaps import snap_breps
 
     name_of = {p.cell: p.name for p in shells}
     out = []
@@ -515,7 +515,7 @@ def export(obj, folder: str) -> dict:
     parts.csv, parts.json, assembly.md, cuts.json, report.json, previews) into ``folder``;
     returns the report. Computes the fabrication first when it is not cached (after reopening
     a document, or when the inputs changed since the last recompute)."""
-    from core.fabfiles import write_fabrication
+    from core.output.fabfiles import write_fabrication
 
     fab = obj.Proxy.core(obj)
     return write_fabrication(fab, folder)

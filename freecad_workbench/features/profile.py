@@ -22,8 +22,8 @@ SHELL_SHOWN = 4.0  # mm of shell shown beyond the deepest step
 
 def section(params) -> Tuple[List[Tuple[float, float]], List[Tuple[float, float, float, float]]]:
     """The skeleton's section polygon (x, y mm; its last point joins its first) and the shells'
-    rectangles (x0, x1, y0, y1) for ``core.parts.DecomposeParams`` ``params``."""
-    from core.parts import SHELL_MARGIN
+    rectangles (x0, x1, y0, y1) for ``core.decomposition.parts.DecomposeParams`` ``params``."""
+    from core.decomposition.parts import SHELL_MARGIN
 
     half = params.border / 2
     t, c, r, inlay, k = params.shell, params.clearance, params.rise, params.inlay, params.n_steps

@@ -1,7 +1,7 @@
 """Fabrication stage by stage: Cuts -> Connectors -> Labels -> Build, one feature each.
 
 The one-object :mod:`~freecad_workbench.features.fabrication` runs the whole fabrication at
-once. These four features run the same engine stages (``core.fabricate.cut_skeleton``,
+once. These four features run the same engine stages (``core.fabrication.fabricate.cut_skeleton``,
 ``join_connectors``, ``label_parts``, ``pack_parts``) one per object, each linked to the one
 before, so a change recomputes only from its stage on: a new ``Spacing`` repacks without cutting
 again, a new ``Connector`` joins, numbers and packs again but keeps the cuts.
@@ -22,7 +22,7 @@ Build          Labels (link), BuildVolume,     one group per build of ``App::Lin
 Each is an ``App::DocumentObjectGroupPython`` with a :class:`Stage` proxy (a ``CachedStage``:
 an unchanged recompute does not run the engine; the engine's result is a run-time cache,
 computed again on demand after reopening). A stage's parameters merge into its upstream's
-(``params``), so the Build's ``core`` is a whole ``core.fabricate.Fabrication`` (export it with
+(``params``), so the Build's ``core`` is a whole ``core.fabrication.fabricate.Fabrication`` (export it with
 ``api.export_fabrication``).
 
 Do not rename this module or the classes: saved documents name them.
@@ -86,7 +86,7 @@ class Stage(CachedStage):
     rename = staticmethod(_rename)
 
     def own_params(self, obj) -> dict:
-        """This stage's fields of ``core.fabricate.FabricateParams``."""
+        """This stage's fields of ``core.fabrication.fabricate.FabricateParams``."""
         return {}
 
     def params(self, obj):
@@ -200,12 +200,12 @@ class Cuts(Stage):
         return cut_choice(obj)
 
     def params(self, obj):
-        from core.fabricate import FabricateParams
+        from core.fabrication.fabricate import FabricateParams
 
         return FabricateParams(**self.own_params(obj))
 
     def run(self, dec, params):
-        from core.fabricate import cut_skeleton
+        from core.fabrication.fabricate import cut_skeleton
 
         return cut_skeleton(dec, params)
 
@@ -237,19 +237,19 @@ class Connectors(Stage):
         PropertySpec("App::PropertyLink", "Cuts", GROUP, "The Tessera Cuts whose pieces are joined"),
         PropertySpec("App::PropertyString", "Connector", GROUP,
                      "Connector at each cut: bolt:M3, bolt:M3:insert, snap, pin, pin:3:separate, none "
-                     "(see core.connectors)", "snap"),
+                     "(see core.fabrication.connectors)", "snap"),
     ) + _results(_count("CutCount", "Number of enabled cuts"),
                  _count("ConnectorsJoined", "Cuts whose connector was joined to both pieces"))
 
     def own_params(self, obj) -> dict:
-        from core.connectors import parse_connector
+        from core.fabrication.connectors import parse_connector
 
         connector = str(obj.Connector).strip()
         parse_connector(connector)
         return {"connector": connector}
 
     def run(self, cut, params):
-        from core.fabricate import join_connectors
+        from core.fabrication.fabricate import join_connectors
 
         return join_connectors(cut, params)
 
@@ -290,7 +290,7 @@ class Labels(Stage):
         return {"labels": bool(obj.Labels), "label_height": mm(obj.LabelHeight)}
 
     def run(self, connected, params):
-        from core.fabricate import label_parts
+        from core.fabrication.fabricate import label_parts
 
         return label_parts(connected, params)
 
@@ -345,7 +345,7 @@ class Build(Stage):
         return mm(obj.BuildOffset)
 
     def run(self, labelled, params):
-        from core.fabricate import pack_parts
+        from core.fabrication.fabricate import pack_parts
 
         return pack_parts(labelled, params)
 

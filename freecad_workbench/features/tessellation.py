@@ -1,7 +1,7 @@
 """The Tessellation feature: cells grown on a source mesh, with their editing state.
 
 A ``Mesh::FeaturePython`` whose proxy is :class:`Tessellation`. Its ``Mesh`` is the source mesh
-as the engine uses it (cleaned and validated by ``core.mesh``: for a clean mesh, the source's
+as the engine uses it (cleaned and validated by ``core.mesh.intake``: for a clean mesh, the source's
 points in the source's order), and its results are properties:
 
 ======================  ==========================================================================
@@ -43,7 +43,7 @@ TYPE = "Tessera::Tessellation"
 GROUP = "Tessellation"
 RESULT_GROUP = "Tessellation Result"
 
-#: Mirrors of ``core.seeds.PLACEMENTS`` and ``core.fields.BACKENDS`` (kept here so that adding
+#: Mirrors of ``core.tessellation.seeds.PLACEMENTS`` and ``core.fields.BACKENDS`` (kept here so that adding
 #: the properties does not import numpy; a test checks they agree).
 PLACEMENTS = ("random", "voxel", "lloyd")
 BACKENDS = ("auto", "opencl", "numpy")
@@ -116,12 +116,12 @@ def get_backend(name: str):
 
 
 def source_mesh(obj):
-    """The ``core.mesh.SurfaceMesh`` a Tessellation object grows on (from Source or SourceFile).
+    """The ``core.mesh.intake.SurfaceMesh`` a Tessellation object grows on (from Source or SourceFile).
 
     Raises TesseraError (MeshError) when there is none or it cannot be used.
     """
     from core.errors import TesseraError
-    from core.mesh import from_arrays, load_mesh
+    from core.mesh.intake import from_arrays, load_mesh
 
     from freecad_workbench.features.meshconv import mesh_arrays
 
@@ -169,7 +169,7 @@ def _file_digest(path: str) -> str:
 class Tessellation(FeatureProxy):
     """Proxy of a Tessera tessellation (``Mesh::FeaturePython``). State: properties only.
 
-    The proxy caches the ``core.editor.TessellationEditor`` read from ``TessFile``, keyed by the
+    The proxy caches the ``core.editing.editor.TessellationEditor`` read from ``TessFile``, keyed by the
     file's content hash; the cache is never saved and is rebuilt on demand.
     """
 
@@ -194,7 +194,7 @@ class Tessellation(FeatureProxy):
         Raises TesseraError when the object has not been computed yet.
         """
         from core.errors import TesseraError
-        from core.tessfile import load_tess
+        from core.editing.tessfile import load_tess
 
         if not self.has_state(obj):
             raise TesseraError("no stored tessellation yet; recompute the object first")
@@ -209,7 +209,7 @@ class Tessellation(FeatureProxy):
 
     def store(self, obj, editor) -> None:
         """Write ``editor`` into ``TessFile`` (through a temporary file) and cache it."""
-        from core.tessfile import save_tess
+        from core.editing.tessfile import save_tess
 
         folder = tempfile.mkdtemp(prefix="tessera-")
         try:
@@ -258,8 +258,8 @@ class Tessellation(FeatureProxy):
         self._grow(obj, mesh, key)
 
     def _grow(self, obj, mesh, key: str) -> None:
-        from core.editor import TessellationEditor
-        from core.tessellation import MeshContext, TessellationOptions, tessellate
+        from core.editing.editor import TessellationEditor
+        from core.tessellation.tessellate import MeshContext, TessellationOptions, tessellate
 
         from freecad_workbench.features.feedback import GrowthProgress
 
@@ -294,7 +294,7 @@ def publish(obj, editor, set_mesh: bool) -> None:
     """Write the editor's results into the object's properties (``Mesh`` too if ``set_mesh``)."""
     import numpy as np
 
-    from core.colors import UNLABELLED_COLOR, cell_colors
+    from core.output.colors import UNLABELLED_COLOR, cell_colors
 
     from freecad_workbench.features.meshconv import freecad_mesh
 

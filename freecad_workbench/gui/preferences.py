@@ -35,11 +35,11 @@ CONNECTORS = ("snap", "bolt:M3", "bolt:M4", "pin", "none")
 
 
 def core_defaults() -> Dict[str, object]:
-    """The engine's defaults (``core.parts.DecomposeParams``, ``core.fabricate.FabricateParams``)."""
+    """The engine's defaults (``core.decomposition.parts.DecomposeParams``, ``core.fabrication.fabricate.FabricateParams``)."""
     import dataclasses
 
-    from core.fabricate import FabricateParams
-    from core.parts import DecomposeParams
+    from core.fabrication.fabricate import FabricateParams
+    from core.decomposition.parts import DecomposeParams
 
     def field_defaults(cls) -> dict:  # the declared defaults, without running __post_init__
         return {f.name: f.default for f in dataclasses.fields(cls)
@@ -61,7 +61,7 @@ def _group():
 
 def _valid_connector(text: str) -> bool:
     try:
-        from core.connectors import parse_connector
+        from core.fabrication.connectors import parse_connector
 
         parse_connector(text)
         return True

@@ -5,7 +5,7 @@ Two layers:
 - :func:`op_for_pick` and :func:`pending_op` turn a picked point (mm, in the tessellation mesh's
   own coordinates) and the panel's pick state into an editor op dict (``{"op": "insert",
   "vertex": 123}``, ...) or ``None`` while a mode still waits for more picks. They need only
-  numpy/scipy and a ``core.editor.TessellationEditor``: no FreeCAD, no Qt, so tests call them
+  numpy/scipy and a ``core.editing.editor.TessellationEditor``: no FreeCAD, no Qt, so tests call them
   directly.
 - :class:`EditTaskPanel` (FreeCAD and Qt imported lazily, inside its methods) shows the modes,
   catches left clicks on the tessellation through a Coin event callback
@@ -131,7 +131,7 @@ def op_for_pick(mode: str, editor, point: Sequence[float], state: dict) -> Optio
     nothing to do there).
 
     mode : one of :data:`MODES`
-    editor : a ``core.editor.TessellationEditor`` (read only; the op is not applied)
+    editor : a ``core.editing.editor.TessellationEditor`` (read only; the op is not applied)
     point : (3,) float, mm, in the tessellation mesh's coordinates (the panel removes the
         object's ``Placement``)
     state : the panel's pick state, changed in place: ``cell`` (first pick of move/merge),

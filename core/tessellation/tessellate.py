@@ -1,0 +1,227 @@
+"""Tessellate a surface mesh: place seeds, grow layered fields, derive cells and their dual.
+
+``tessellate`` is the engine's front door used by the CLI, the MeshLab filters and FreeCAD.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import numpy as np
+
+from ..mesh import operators as ops
+from . import seeds as seeding
+from . import topology
+from ..errors import ParameterError, TesseraError
+from ..fields import FieldState, GrowthParams, GrowthProblem, Pins, get_backend, grow_fields
+from ..fields.stepping import ProgressFn
+from ..mesh.refine import refine_long_edges
+
+
+@dataclass(frozen=True)
+class TessellationOptions:
+    """Tessellation parameters shared by the CLI, the MeshLab filters and FreeCAD properties.
+
+    cells : number of cells (>= 1)
+    placement : 'random', 'voxel' or 'lloyd' (voxel start, then Lloyd iterations)
+    lloyd_iters : Lloyd iterations for placement 'lloyd'
+    seed : random seed (placement 'random'); results are deterministic given it
+    backend : 'auto', 'opencl' or 'numpy'
+    """
+
+    cells: int = 50
+    placement: str = "random"
+    lloyd_iters: int = 5
+    seed: int = 0
+    backend: str = "auto"
+    growth: GrowthParams = field(default_factory=GrowthParams)
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.cells, (int, np.integer)) or self.cells < 1:
+            raise ParameterError(f"--cells must be an integer >= 1, got {self.cells!r}")
+        if self.placement not in seeding.PLACEMENTS:
+            raise ParameterError(f"--placement must be one of {', '.join(seeding.PLACEMENTS)}, got {self.placement!r}")
+        if self.lloyd_iters < 0:
+            raise ParameterError(f"--lloyd-iters must be >= 0, got {self.lloyd_iters}")
+
+
+class MeshContext:
+    """Per-mesh data every stage reuses: the growth mesh, edges, areas, components, operators.
+
+    The fields live on the *growth mesh*: the input mesh with edges longer than
+    ``params.max_edge`` model units split (core.mesh.refine). Its first ``n_input`` vertices are the
+    input vertices, in order, so per-vertex results restrict to the input by ``[:n_input]``.
+
+    input_vertices : (n, 3) float64, mm; input_faces : (m, 3) int64
+    vertices, faces : the growth mesh, (n', 3) mm and (m', 3), n' >= n
+    """
+
+    def __init__(self, vertices: np.ndarray, faces: np.ndarray, params: GrowthParams | None = None) -> None:
+        self.input_vertices = np.asarray(vertices, dtype=np.float64)
+        self.input_faces = np.asarray(faces, dtype=np.int64)
+        self.params = params or GrowthParams()
+        self.n_input = len(self.input_vertices)
+        self.scale = self.params.target_edge / ops.mean_edge_length(self.input_vertices, self.input_faces)
+        self.vertices, self.faces = refine_long_edges(self.input_vertices, self.input_faces,
+                                                      self.params.max_edge / self.scale)
+
+    @property
+    def refined(self) -> bool:
+        return len(self.vertices) > self.n_input
+
+    @cached_property
+    def edges(self) -> np.ndarray:
+        return ops.edges_unique(self.faces)
+
+    @cached_property
+    def mass(self) -> np.ndarray:
+        """(n,) lumped vertex areas, mm^2."""
+        return ops.lumped_mass(self.vertices, self.faces)
+
+    @cached_property
+    def components(self) -> np.ndarray:
+        """(n',) connected component of each growth-mesh vertex."""
+        return seeding.vertex_components(len(self.vertices), self.edges)
+
+    @cached_property
+    def input_mass(self) -> np.ndarray:
+        """(n,) lumped vertex areas of the input mesh, mm^2."""
+        return ops.lumped_mass(self.input_vertices, self.input_faces)
+
+    @cached_property
+    def input_edges(self) -> np.ndarray:
+        return ops.edges_unique(self.input_faces)
+
+    @cached_property
+    def problem(self) -> GrowthProblem:
+        return GrowthProblem.build(self.vertices, self.faces, self.params, scale=self.scale)
+
+
+@dataclass
+class Tessellation:
+    """A converged tessellation and everything derived from it.
+
+    seeds : (c,) int, the seed vertex of each cell, in cell order
+    state : the fields (slot layout, see core.fields.state)
+    labels : (n,) int32 cell of each vertex
+    """
+
+    context: MeshContext
+    seeds: np.ndarray
+    state: FieldState
+    steps: int
+    seconds_growth: float
+    backend: str
+    device: str
+
+    @property
+    def n_cells(self) -> int:
+        return int(len(self.seeds))
+
+    @cached_property
+    def labels(self) -> np.ndarray:
+        """(n',) int32 cell of each growth-mesh vertex; each cell one connected piece."""
+        return topology.connected_labels(self.state.labels(), self.context.edges, self.seeds,
+                                         np.arange(self.n_cells), self.state.ids, self.state.vals)
+
+    @property
+    def input_labels(self) -> np.ndarray:
+        """(n,) int32 cell of each input vertex."""
+        return self.labels[: self.context.n_input]
+
+    @cached_property
+    def phi(self):
+        """SPEC's Phi without the base row: (c, n) csr."""
+        return self.state.to_sparse(self.n_cells)
+
+    @cached_property
+    def adjacency(self) -> np.ndarray:
+        """(k, 2) int adjacent cell pairs i < j."""
+        return topology.cell_adjacency(self.phi, self.labels, self.context.faces, self.context.edges)
+
+    @cached_property
+    def areas(self) -> np.ndarray:
+        """(c,) cell areas, mm^2."""
+        return topology.cell_areas(self.labels, self.context.mass, self.n_cells)
+
+    @cached_property
+    def centroids(self) -> np.ndarray:
+        """(c, 3) area-weighted cell centroids, mm."""
+        return topology.cell_centroids(self.context.vertices, self.labels, self.context.mass, self.n_cells)
+
+    @cached_property
+    def dual(self) -> topology.DualMesh:
+        centre = seeding.centroid_seeds(self.context.vertices, self.context.mass, self.labels, self.n_cells,
+                                        self.seeds, self.context.n_input)
+        return topology.DualMesh(self.context.vertices[centre], self.adjacency,
+                                 topology.junctions(self.labels, self.context.faces))
+
+    def cell_pieces(self, on_input: bool = False) -> np.ndarray:
+        """(c,) connected pieces per cell (on the growth or the input mesh); all ones when valid."""
+        if on_input:
+            return topology.cell_components(self.input_labels, self.context.input_edges, self.n_cells)
+        return topology.cell_components(self.labels, self.context.edges, self.n_cells)
+
+    def summary(self) -> dict:
+        """The CLI's JSON fields (see README)."""
+        return {
+            "cells": self.n_cells,
+            "vertices": int(self.context.n_input),
+            "faces": int(len(self.context.input_faces)),
+            "growth_vertices": int(len(self.context.vertices)),
+            "seeds": self.seeds.tolist(),
+            "steps": int(self.steps),
+            "seconds_growth": round(float(self.seconds_growth), 4),
+            "backend": self.backend,
+            "device": self.device,
+            "adjacency": self.adjacency.tolist(),
+            "junctions": len(self.dual.faces),
+            "unlabelled_vertices": int((self.labels < 0).sum()),
+            "cell_area_mm2": {"min": float(self.areas.min()), "max": float(self.areas.max()),
+                              "cv": float(self.areas.std() / max(self.areas.mean(), 1e-300))},
+        }
+
+
+def grow_from_seeds(context: MeshContext, seed_vertices: np.ndarray, backend,
+                    progress: ProgressFn | None = None) -> tuple[FieldState, int, float]:
+    """Grow fields from scratch: one cell per seed vertex. Returns (state, steps, seconds)."""
+    pins = Pins.from_seeds(seed_vertices)
+    state = FieldState.empty(len(context.vertices), context.params.slots)
+    run = grow_fields(backend, context.problem, state, pins, progress=progress)
+    return run.state, run.steps, run.seconds
+
+
+def initial_seeds(context: MeshContext, options: TessellationOptions) -> np.ndarray:
+    """Seed vertices for the placement (before any Lloyd iteration). (c,) int."""
+    n = context.n_input
+    if options.cells > n:
+        raise ParameterError(f"--cells {options.cells} exceeds the mesh's {n} vertices")
+    comp = context.components[:n]
+    if options.placement == "random":
+        return seeding.random_seeds(context.input_mass, comp, options.cells, options.seed)
+    return seeding.voxel_seeds(context.input_vertices, context.input_mass, comp, options.cells)
+
+
+def tessellate(context: MeshContext, options: TessellationOptions, backend=None,
+               progress: ProgressFn | None = None) -> Tessellation:
+    """Place seeds, grow fields to equilibrium (with Lloyd iterations for placement 'lloyd')."""
+    backend = backend or get_backend(options.backend)
+    seeds = initial_seeds(context, options)
+    t_total = 0.0
+    steps_total = 0
+    iters = options.lloyd_iters if options.placement == "lloyd" else 0
+    state, steps, secs = grow_from_seeds(context, seeds, backend, progress)
+    steps_total, t_total = steps_total + steps, t_total + secs
+    for _ in range(iters):
+        labels = Tessellation(context, seeds, state, 0, 0.0, "", "").labels
+        moved = seeding.centroid_seeds(context.vertices, context.mass, labels, len(seeds), seeds, context.n_input)
+        if np.array_equal(moved, seeds):
+            break
+        seeds = moved
+        state, steps, secs = grow_from_seeds(context, seeds, backend, progress)
+        steps_total, t_total = steps_total + steps, t_total + secs
+    tess = Tessellation(context, seeds, state, steps_total, t_total, backend.name, backend.device)
+    if (tess.labels < 0).any():
+        raise TesseraError(f"{int((tess.labels < 0).sum())} vertices were left without a cell after growth")
+    return tess
