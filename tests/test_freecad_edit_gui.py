@@ -16,6 +16,8 @@
 from __future__ import annotations
 
 import ast
+import os
+import shutil
 import sys
 import xml.etree.ElementTree as ET
 from pathlib import Path
@@ -304,8 +306,46 @@ def pump(seconds=0.3):
         time.sleep(0.01)
 
 
+def window_shot(path, key):
+    # the whole main window as a picture, and what it shows: toolbars, tree labels, task panel
+    mw = FreeCADGui.getMainWindow()
+    for tree in mw.findChildren(QtGui.QTreeWidget):
+        tree.expandAll()
+    pump(0.5)
+    labels = []
+    for tree in mw.findChildren(QtGui.QTreeWidget):
+        if tree.isVisible():
+            it = QtGui.QTreeWidgetItemIterator(tree)
+            while it.value():
+                labels.append(it.value().text(0))
+                it += 1
+    # a widget grab leaves the OpenGL 3D view blank: render the view at its size and paint it in
+    shot = mw.grab()
+    sub = mw.findChild(QtGui.QMdiArea).activeSubWindow()
+    pasted = False
+    if sub is not None:
+        canvas = sub.widget()
+        corner = canvas.mapTo(mw, QtCore.QPoint(0, 0))
+        rendered = path + ".view.png"
+        FreeCADGui.ActiveDocument.ActiveView.saveImage(rendered, canvas.width(), canvas.height(), "Current")
+        painter = QtGui.QPainter(shot)
+        painter.drawImage(corner, QtGui.QImage(rendered))
+        painter.end()
+        os.remove(rendered)
+        pasted = True
+    result["window_" + key] = {
+        "saved": bool(shot.save(path)),
+        "view_pasted": pasted,
+        "size": [mw.width(), mw.height()],
+        "toolbars": [b.windowTitle() for b in mw.findChildren(QtGui.QToolBar) if b.isVisible()],
+        "tree": labels,
+        "task_panel": bool(FreeCADGui.Control.activeDialog()),
+    }
+
+
 def run():
     try:
+        FreeCADGui.getMainWindow().showMaximized()
         FreeCADGui.activateWorkbench("TesseraWorkbench")
         result["workbench"] = FreeCADGui.activeWorkbench().name()
         import numpy as np
@@ -417,6 +457,7 @@ def run():
         view.fitAll()
         FreeCADGui.updateGui()
         view.saveImage(EDIT_IMAGE, 800, 600, "White")
+        window_shot(WINDOW_EDIT_IMAGE, "edit")
         panel.reject()
         result["panel_closed"] = task_edit.current() is None
 
@@ -428,6 +469,11 @@ def run():
         result["dec_status"] = dec.Status
         result["dec_shell"] = float(dec.Shell)
         result["dec_shells"] = dec.ShellCount
+        tess.Visibility = False
+        view.viewIsometric()
+        view.fitAll()
+        FreeCADGui.updateGui()
+        window_shot(WINDOW_DECOMPOSITION_IMAGE, "decomposition")
         FreeCADGui.runCommand("Tessera_Fabricate")
         mark("fabricated")
         [fab] = api.find_fabrications(doc)
@@ -471,9 +517,13 @@ def test_gui_edit_panel_insert_then_decompose_and_fabricate(tmp_path: Path):
     home = _linked_home(tmp_path)
     result_path = tmp_path / "gui.json"
     edit_image, final_image = tmp_path / "edit.png", tmp_path / "final.png"
+    windows = {"edit": tmp_path / "freecad_window_edit.png",
+               "decomposition": tmp_path / "freecad_window_decomposition.png"}
     macro = tmp_path / "tessera_gui_edit.py"
     macro.write_text(f"RESULT_PATH = {str(result_path)!r}\nEDIT_IMAGE = {str(edit_image)!r}\n"
                      f"FINAL_IMAGE = {str(final_image)!r}\nCELLS = {CELLS}\n"
+                     f"WINDOW_EDIT_IMAGE = {str(windows['edit'])!r}\n"
+                     f"WINDOW_DECOMPOSITION_IMAGE = {str(windows['decomposition'])!r}\n"
                      "WATCHDOG_S = 200\n" + GUI_MACRO)
     run = _run([xvfb_run, "-a", "-s", "-screen 0 1280x1024x24", freecad, str(macro)],
                _isolated_env(home, TESSERA_VENV=str(VENV)), tmp_path, timeout=240)
@@ -538,3 +588,20 @@ def test_gui_edit_panel_insert_then_decompose_and_fabricate(tmp_path: Path):
         "one colour covers half the model: the cells are not coloured (selection highlight?)"
     final_clusters, final_pixels = _colour_clusters(final_image)
     assert final_pixels > 10_000 and final_clusters >= 2, (final_clusters, final_pixels)
+
+    # the whole window, as the docs show it: the Tessera toolbar, the task panel while editing,
+    # the model tree with the stage objects and a decomposition in the 3D view
+    edit, dec = result["window_edit"], result["window_decomposition"]
+    for shot in (edit, dec):
+        assert shot["saved"] and shot["size"][0] >= 1000 and shot["size"][1] >= 700, shot
+        assert "Tessera" in shot["toolbars"] and shot["view_pasted"], shot
+    assert edit["task_panel"], "the Edit task panel is open in the edit screenshot"
+    assert not dec["task_panel"]
+    tree = " ".join(dec["tree"])
+    assert "Tessellation" in tree and "Decomposition" in tree, dec["tree"]
+    clusters, pixels = _colour_clusters(windows["decomposition"])
+    assert pixels > 50_000 and clusters >= 4, (clusters, pixels)
+    target = os.environ.get("TESSERA_DOC_IMAGES")   # set to docs/images to refresh the docs' pictures
+    if target:
+        for path in windows.values():
+            shutil.copyfile(path, Path(target) / path.name)
