@@ -47,6 +47,9 @@ def _add_tessellation_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--lloyd-iters", type=int, default=5, help="Lloyd iterations for --placement lloyd (default 5)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     p.add_argument("--backend", choices=BACKENDS, default="auto", help="compute backend (default auto)")
+    p.add_argument("--growth-mesh", choices=("auto", "uniform", "input"), default="auto",
+                   help="where the fields grow: uniform (an isotropic remesh, results carried back to the mesh), "
+                        "input (the mesh itself), auto (default: uniform where its triangles are uneven)")
     p.add_argument("--units", default="mm", help="units of the input file: mm, cm, m or in (default mm)")
     p.add_argument("--size", type=float, help="scale the model so its largest extent is this many mm")
     p.add_argument("--repair", choices=("auto", "off"), default="auto",
@@ -172,7 +175,7 @@ def _tessellate(args, mesh, progress: bool):
     from .tessellation.tessellate import MeshContext, TessellationOptions, tessellate
 
     options = TessellationOptions(cells=args.cells, placement=args.placement, lloyd_iters=args.lloyd_iters,
-                                  seed=args.seed, backend=args.backend)
+                                  seed=args.seed, backend=args.backend, growth_mesh=args.growth_mesh)
     context = MeshContext(mesh.vertices, mesh.faces)
     return tessellate(context, options, progress=_Progress(progress))
 
@@ -383,7 +386,8 @@ def cmd_demo(args) -> int:
         raise TesseraError(f"{out}: exists and is not a folder; give a folder for the demo's results")
     out.mkdir(parents=True, exist_ok=True)
     mesh = _load("default")
-    ns = argparse.Namespace(cells=args.cells, placement="lloyd", lloyd_iters=3, seed=0, backend=args.backend)
+    ns = argparse.Namespace(cells=args.cells, placement="lloyd", lloyd_iters=3, seed=0, backend=args.backend,
+                            growth_mesh="auto")
     tess = _tessellate(ns, mesh, not args.quiet)
     ply, png = out / "tessellation.ply", out / "tessellation.png"
     _write_outputs(tess, str(ply), str(png))

@@ -44,9 +44,11 @@ class GrowthProblem:
 
     @classmethod
     def build(cls, vertices: np.ndarray, faces: np.ndarray, params: GrowthParams | None = None,
-              scale: float | None = None) -> "GrowthProblem":
+              scale: float | None = None, step_from: np.ndarray | None = None) -> "GrowthProblem":
         """vertices : (n, 3) float, mm; faces : (m, 3) int; scale : model units per mm
-        (default: target_edge / mean edge length)."""
+        (default: target_edge / mean edge length); step_from : (n,) bool, the vertices whose
+        stiffness quantile sets the time step (default all; a remesh's fixed rim, fine where the
+        input's rim is fine, is left out so that it is stepped semi-implicitly instead)."""
         params = params or GrowthParams()
         if scale is None:
             scale = params.target_edge / ops.mean_edge_length(vertices, faces)
@@ -57,7 +59,10 @@ class GrowthProblem:
         mass = ops.lumped_mass(v, faces)
         mass = np.maximum(mass, 1e-12 * max(float(mass.mean()), 1e-30))
         lam = ops.largest_eigenvalue(ops.stiffness(W), mass)
-        lam_ref = min(lam, float(np.quantile(2.0 * degree / mass, params.stiffness_quantile)))
+        stiffness = 2.0 * degree / mass
+        if step_from is not None and np.any(step_from):
+            stiffness = stiffness[step_from]
+        lam_ref = min(lam, float(np.quantile(stiffness, params.stiffness_quantile)))
         dt = params.cfl / (0.5 * params.mu * params.gradient**2 * lam_ref)
         implicit = np.maximum(degree - 0.5 * lam_ref * mass, 0.0)
         return cls(W, degree, implicit, mass, float(scale), lam, float(dt), params)

@@ -82,6 +82,25 @@ class FieldState:
         lab[self.vals[:, 0] <= self.base] = -1
         return lab
 
+    @classmethod
+    def from_sparse(cls, phi: sp.spmatrix, slots: int, dtype=np.float64) -> "FieldState":
+        """The state of cell fields phi (c, n), the SPEC's Phi without the base row: each vertex
+        keeps its ``slots`` largest (ties: smaller cell id first), the base takes the rest of 1."""
+        cols = sp.csc_matrix(phi)
+        cols.eliminate_zeros()
+        n = cols.shape[1]
+        ids = np.full((n, slots), -1, dtype=np.int32)
+        vals = np.zeros((n, slots), dtype=dtype)
+        vertex = np.repeat(np.arange(n), np.diff(cols.indptr))
+        order = np.lexsort((cols.indices, -cols.data, vertex))      # per vertex: value down, id up
+        vertex, cell, value = vertex[order], cols.indices[order], cols.data[order]
+        rank = np.arange(len(vertex)) - cols.indptr[vertex]
+        keep = rank < slots
+        ids[vertex[keep], rank[keep]] = cell[keep]
+        vals[vertex[keep], rank[keep]] = value[keep]
+        base = np.clip(1.0 - vals.sum(axis=1), 0.0, 1.0)
+        return cls(ids, vals, base.astype(dtype))
+
     def to_sparse(self, n_cells: int) -> sp.csr_matrix:
         """The SPEC's Phi without the base row: (n_cells, n) csr."""
         mask = self.ids >= 0

@@ -11,18 +11,20 @@ from __future__ import annotations
 import numpy as np
 
 
-def _face_edges(faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Unique edges (e, 2) and, per face, the index of its edges (a,b), (b,c), (c,a): (m, 3)."""
+def _face_edges(faces: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Unique edges (e, 2), per face the index of its edges (a,b), (b,c), (c,a): (m, 3), and
+    how many faces use each edge (e,)."""
     fe = np.stack([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]], axis=1).reshape(-1, 2)
     fe = np.sort(fe, axis=1)
-    edges, inverse = np.unique(fe, axis=0, return_inverse=True)
-    return edges, inverse.reshape(-1, 3)
+    edges, inverse, uses = np.unique(fe, axis=0, return_inverse=True, return_counts=True)
+    return edges, inverse.reshape(-1, 3), uses
 
 
-def _split_once(vertices: np.ndarray, faces: np.ndarray, max_length: float) -> tuple[np.ndarray, np.ndarray, bool]:
-    edges, fe = _face_edges(faces)
+def _split_once(vertices: np.ndarray, faces: np.ndarray, max_length: float,
+                boundary_only: bool = False) -> tuple[np.ndarray, np.ndarray, bool]:
+    edges, fe, uses = _face_edges(faces)
     length = np.linalg.norm(vertices[edges[:, 0]] - vertices[edges[:, 1]], axis=1)
-    marked = length > max_length
+    marked = (length > max_length) & ((uses == 1) if boundary_only else True)
     if not marked.any():
         return vertices, faces, False
     mid_index = np.full(len(edges), -1, dtype=np.int64)
@@ -60,16 +62,17 @@ def _split_once(vertices: np.ndarray, faces: np.ndarray, max_length: float) -> t
 
 
 def refine_long_edges(vertices: np.ndarray, faces: np.ndarray, max_length: float,
-                      max_passes: int = 12) -> tuple[np.ndarray, np.ndarray]:
+                      max_passes: int = 12, boundary_only: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """Split edges longer than ``max_length`` until none is left (or max_passes is reached).
 
-    vertices : (n, 3) float, mm; faces : (m, 3) int; max_length : mm.
+    vertices : (n, 3) float, mm; faces : (m, 3) int; max_length : mm; boundary_only : split
+    only edges on the mesh's boundary (used by one face).
     returns : (n', 3) vertices with the first n unchanged, (m', 3) faces, same orientation.
     """
     v = np.asarray(vertices, dtype=np.float64)
     f = np.asarray(faces, dtype=np.int64)
     for _ in range(max_passes):
-        v, f, changed = _split_once(v, f, max_length)
+        v, f, changed = _split_once(v, f, max_length, boundary_only)
         if not changed:
             break
     return v, f

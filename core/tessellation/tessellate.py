@@ -5,18 +5,23 @@
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass, field
 from functools import cached_property
 
 import numpy as np
 
 from ..mesh import operators as ops
+from ..mesh.growth_mesh import (GROWTH_MESHES, IRREGULAR_EDGES, UniformMesh, boundary_vertices, edge_irregularity,
+                               uniform_mesh)
 from . import seeds as seeding
 from . import topology
 from ..errors import ParameterError, TesseraError
 from ..fields import FieldState, GrowthParams, GrowthProblem, Pins, get_backend, grow_fields
 from ..fields.stepping import ProgressFn
 from ..mesh.refine import refine_long_edges
+
+log = logging.getLogger("tessera")
 
 
 @dataclass(frozen=True)
@@ -28,6 +33,9 @@ class TessellationOptions:
     lloyd_iters : Lloyd iterations for placement 'lloyd'
     seed : random seed (placement 'random'); results are deterministic given it
     backend : 'auto', 'opencl' or 'numpy'
+    growth_mesh : where the fields grow: 'uniform' (an isotropic remesh sized from the cell
+        count, results carried back to the mesh), 'input' (the mesh with its long edges split),
+        or 'auto' (uniform where the mesh's edge lengths vary more than IRREGULAR_EDGES)
     """
 
     cells: int = 50
@@ -36,6 +44,7 @@ class TessellationOptions:
     seed: int = 0
     backend: str = "auto"
     growth: GrowthParams = field(default_factory=GrowthParams)
+    growth_mesh: str = "auto"
 
     def __post_init__(self) -> None:
         if not isinstance(self.cells, (int, np.integer)) or self.cells < 1:
@@ -44,6 +53,8 @@ class TessellationOptions:
             raise ParameterError(f"--placement must be one of {', '.join(seeding.PLACEMENTS)}, got {self.placement!r}")
         if self.lloyd_iters < 0:
             raise ParameterError(f"--lloyd-iters must be >= 0, got {self.lloyd_iters}")
+        if self.growth_mesh not in GROWTH_MESHES:
+            raise ParameterError(f"--growth-mesh must be one of {', '.join(GROWTH_MESHES)}, got {self.growth_mesh!r}")
 
 
 class MeshContext:
@@ -97,6 +108,22 @@ class MeshContext:
     def problem(self) -> GrowthProblem:
         return GrowthProblem.build(self.vertices, self.faces, self.params, scale=self.scale)
 
+    @cached_property
+    def edge_irregularity(self) -> float:
+        """std / mean of the input's edge lengths (0.07 on an icosphere, 0.4-0.9 on scans)."""
+        return edge_irregularity(self.input_vertices, self.input_faces)
+
+    def uniform(self, cells: int) -> tuple[UniformMesh | None, GrowthProblem | None, str]:
+        """The uniform growth mesh for ``cells`` cells, its growth problem, and why there is none
+        (cached per cell count)."""
+        cache = self.__dict__.setdefault("_uniform", {})
+        if cells not in cache:
+            mesh, why = uniform_mesh(self.input_vertices, self.input_faces, cells, self.vertices)
+            problem = None if mesh is None else GrowthProblem.build(
+                mesh.vertices, mesh.faces, self.params, step_from=~boundary_vertices(len(mesh.vertices), mesh.faces))
+            cache[cells] = (mesh, problem, why)
+        return cache[cells]
+
 
 @dataclass
 class Tessellation:
@@ -114,6 +141,7 @@ class Tessellation:
     seconds_growth: float
     backend: str
     device: str
+    growth_mesh: dict = field(default_factory=dict)
 
     @property
     def n_cells(self) -> int:
@@ -169,7 +197,8 @@ class Tessellation:
             "cells": self.n_cells,
             "vertices": int(self.context.n_input),
             "faces": int(len(self.context.input_faces)),
-            "growth_vertices": int(len(self.context.vertices)),
+            "growth_vertices": int(self.growth_mesh.get("vertices", len(self.context.vertices))),
+            "growth_mesh": self.growth_mesh or {"kind": "input", "vertices": int(len(self.context.vertices))},
             "seeds": self.seeds.tolist(),
             "steps": int(self.steps),
             "seconds_growth": round(float(self.seconds_growth), 4),
@@ -184,12 +213,49 @@ class Tessellation:
 
 
 def grow_from_seeds(context: MeshContext, seed_vertices: np.ndarray, backend,
-                    progress: ProgressFn | None = None) -> tuple[FieldState, int, float]:
-    """Grow fields from scratch: one cell per seed vertex. Returns (state, steps, seconds)."""
-    pins = Pins.from_seeds(seed_vertices)
-    state = FieldState.empty(len(context.vertices), context.params.slots)
-    run = grow_fields(backend, context.problem, state, pins, progress=progress)
-    return run.state, run.steps, run.seconds
+                    progress: ProgressFn | None = None, uniform: UniformMesh | None = None,
+                    uniform_problem: GrowthProblem | None = None) -> tuple[FieldState, int, float]:
+    """Grow fields from scratch: one cell per seed vertex, on the context's growth mesh or, given
+    ``uniform`` (and its problem), on that mesh with the fields carried back by its barycentric
+    transfer. Returns (state on the context's growth mesh, steps, seconds)."""
+    if uniform is None:
+        pins = Pins.from_seeds(seed_vertices)
+        state = FieldState.empty(len(context.vertices), context.params.slots)
+        run = grow_fields(backend, context.problem, state, pins, progress=progress)
+        return run.state, run.steps, run.seconds
+    from scipy.spatial import cKDTree
+
+    _, on_uniform = cKDTree(uniform.vertices).query(context.vertices[np.asarray(seed_vertices, dtype=np.int64)])
+    if len(np.unique(on_uniform)) < len(on_uniform):   # two seeds nearer each other than the remesh's edge
+        return grow_from_seeds(context, seed_vertices, backend, progress)
+    state = FieldState.empty(len(uniform.vertices), context.params.slots)
+    run = grow_fields(backend, uniform_problem, state, Pins.from_seeds(on_uniform), progress=progress)
+    n_cells = len(seed_vertices)
+    phi = (uniform.transfer @ run.state.to_sparse(n_cells).T).T
+    carried = FieldState.from_sparse(phi, context.params.slots)
+    carried.pin(Pins.from_seeds(seed_vertices))
+    return carried, run.steps, run.seconds
+
+
+def choose_growth_mesh(context: MeshContext, options: "TessellationOptions"
+                       ) -> tuple[UniformMesh | None, GrowthProblem | None, dict]:
+    """Where the fields grow for these options, and what the report says about it."""
+    wanted = options.growth_mesh == "uniform" or (
+        options.growth_mesh == "auto" and context.edge_irregularity > IRREGULAR_EDGES)
+    info = {"kind": "input", "vertices": int(len(context.vertices)),
+            "edge_irregularity": round(context.edge_irregularity, 3)}
+    if not wanted:
+        return None, None, info
+    mesh, problem, why = context.uniform(options.cells)
+    if mesh is None:
+        info["note"] = f"grown on the mesh itself: {why}"
+        log.warning("Tessera: the fields grow on the mesh itself (its uneven triangles make growth slow): %s", why)
+        return None, None, info
+    info.update(kind="uniform", vertices=int(len(mesh.vertices)), edge_mm=round(mesh.edge_mm, 4),
+                seconds_remesh=round(mesh.seconds, 3))
+    log.info("growing on a uniform remesh: %d vertices, edges %.3g mm (%.2f s)", len(mesh.vertices),
+             mesh.edge_mm, mesh.seconds)
+    return mesh, problem, info
 
 
 def initial_seeds(context: MeshContext, options: TessellationOptions) -> np.ndarray:
@@ -208,20 +274,22 @@ def tessellate(context: MeshContext, options: TessellationOptions, backend=None,
     """Place seeds, grow fields to equilibrium (with Lloyd iterations for placement 'lloyd')."""
     backend = backend or get_backend(options.backend)
     seeds = initial_seeds(context, options)
-    t_total = 0.0
-    steps_total = 0
+    uniform, uniform_problem, growth_info = choose_growth_mesh(context, options)
+
+    def grow(seed_vertices: np.ndarray) -> tuple[FieldState, int, float]:
+        return grow_from_seeds(context, seed_vertices, backend, progress, uniform, uniform_problem)
+
     iters = options.lloyd_iters if options.placement == "lloyd" else 0
-    state, steps, secs = grow_from_seeds(context, seeds, backend, progress)
-    steps_total, t_total = steps_total + steps, t_total + secs
+    state, steps_total, t_total = grow(seeds)
     for _ in range(iters):
         labels = Tessellation(context, seeds, state, 0, 0.0, "", "").labels
         moved = seeding.centroid_seeds(context.vertices, context.mass, labels, len(seeds), seeds, context.n_input)
         if np.array_equal(moved, seeds):
             break
         seeds = moved
-        state, steps, secs = grow_from_seeds(context, seeds, backend, progress)
+        state, steps, secs = grow(seeds)
         steps_total, t_total = steps_total + steps, t_total + secs
-    tess = Tessellation(context, seeds, state, steps_total, t_total, backend.name, backend.device)
+    tess = Tessellation(context, seeds, state, steps_total, t_total, backend.name, backend.device, growth_info)
     if (tess.labels < 0).any():
         raise TesseraError(f"{int((tess.labels < 0).sum())} vertices were left without a cell after growth")
     return tess
