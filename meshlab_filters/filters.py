@@ -59,6 +59,7 @@ from core.output.colors import cell_colors, label_colors  # noqa: E402
 from core.editing.editor import EditError, TessellationEditor  # noqa: E402
 from core.errors import MeshError, ParameterError, TesseraError  # noqa: E402
 from core.fields import BACKENDS, get_backend  # noqa: E402
+from core.mesh.growth_mesh import GROWTH_MESHES  # noqa: E402
 from core.mesh.intake import SurfaceMesh, from_arrays, mesh_fingerprint  # noqa: E402
 from core.tessellation.seeds import PLACEMENTS  # noqa: E402
 from core.tessellation.tessellate import MeshContext, Tessellation, TessellationOptions  # noqa: E402
@@ -102,9 +103,12 @@ _BACKENDS: dict[str, object] = {}
     Param("lloyd_iters", "int", "Lloyd iterations for placement 'lloyd'", min=0),
     Param("seed", "int", "random seed of placement 'random'; equal seeds give equal cells", min=0),
     Param("backend", "str", "compute backend ('auto': OpenCL when a device works, else numpy)", choices=BACKENDS),
+    Param("growth_mesh", "str", "where the fields grow: 'uniform' (an isotropic remesh, cells carried back), "
+          "'input' (the mesh itself), 'auto' (uniform where the triangles are uneven)", choices=GROWTH_MESHES),
     Param("save", "path", "also write the editing state to this .tess file", optional=True),
 )
-def tessellate(ms, *, cells=50, placement="random", lloyd_iters=5, seed=0, backend="auto", save=None) -> dict:
+def tessellate(ms, *, cells=50, placement="random", lloyd_iters=5, seed=0, backend="auto", growth_mesh="auto",
+               save=None) -> dict:
     """Tessellate the current mesh into ``cells`` cells; returns ``tessera tessellate --json``'s
     summary plus ``mesh`` (the intake report), ``layer`` (the new layer's id) and ``tess``.
 
@@ -118,7 +122,7 @@ def tessellate(ms, *, cells=50, placement="random", lloyd_iters=5, seed=0, backe
     engine = _backend("tessellate", backend)
     try:
         options = TessellationOptions(cells=cells, placement=placement, lloyd_iters=lloyd_iters, seed=seed,
-                                      backend=backend)
+                                      backend=backend, growth_mesh=growth_mesh)
     except ParameterError as exc:  # the checks above make this unreachable; keep the parameter's name
         raise FilterParameterError("tessellate", _flag_name(str(exc)), str(exc)) from exc
     tess = _core_tessellate(MeshContext(mesh.vertices, mesh.faces), options, backend=engine)

@@ -69,11 +69,13 @@ def _literal(path: Path, name: str):
 
 def test_feature_choices_mirror_the_engine():
     from core.fields import BACKENDS
+    from core.mesh.growth_mesh import GROWTH_MESHES
     from core.tessellation.seeds import PLACEMENTS
 
     path = FEATURES / "tessellation.py"
     assert tuple(_literal(path, "PLACEMENTS")) == tuple(PLACEMENTS)
     assert tuple(_literal(path, "BACKENDS")) == tuple(BACKENDS)
+    assert tuple(_literal(path, "GROWTH_MESHES")) == tuple(GROWTH_MESHES)
 
 
 def _imports(path: Path):

@@ -65,7 +65,7 @@ def edge_irregularity(vertices: np.ndarray, faces: np.ndarray) -> float:
 def boundary_vertices(n: int, faces: np.ndarray) -> np.ndarray:
     """(n,) bool: the vertices on the mesh's boundary (on an edge used by one face)."""
     e = np.sort(np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]), axis=1)
-    edges, uses = np.unique(e, axis=0, return_counts=True)
+    edges, uses = ops.unique_pairs(e, return_counts=True)
     out = np.zeros(n, dtype=bool)
     out[edges[uses == 1].ravel()] = True
     return out

@@ -11,6 +11,22 @@ import numpy as np
 import scipy.sparse as sp
 
 
+def unique_pairs(pairs: np.ndarray, return_inverse: bool = False, return_counts: bool = False):
+    """``np.unique(pairs, axis=0, ...)`` for (k, 2) non-negative integer rows, as one int64 key per
+    row (several times faster on meshes: numpy's row-wise unique sorts structured rows).
+
+    Returns the unique rows (u, 2) int64 in lexicographic order, then the inverse (k,) and the
+    counts (u,) if asked for, as ``np.unique`` does."""
+    p = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
+    base = int(p.max()) + 1 if len(p) else 1
+    out = np.unique(p[:, 0] * base + p[:, 1], return_inverse=return_inverse, return_counts=return_counts)
+    keys = out[0] if isinstance(out, tuple) else out
+    rows = np.stack([keys // base, keys % base], axis=1)
+    if not isinstance(out, tuple):
+        return rows
+    return (rows, *[x.ravel() for x in out[1:]])
+
+
 def edges_unique(faces: np.ndarray) -> np.ndarray:
     """Undirected edges of a triangle mesh.
 
@@ -19,7 +35,7 @@ def edges_unique(faces: np.ndarray) -> np.ndarray:
     """
     e = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]).astype(np.int64)
     e.sort(axis=1)
-    return np.unique(e, axis=0)
+    return unique_pairs(e)
 
 
 def mean_edge_length(vertices: np.ndarray, faces: np.ndarray) -> float:

@@ -10,13 +10,15 @@ from __future__ import annotations
 
 import numpy as np
 
+from .operators import unique_pairs
+
 
 def _face_edges(faces: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Unique edges (e, 2), per face the index of its edges (a,b), (b,c), (c,a): (m, 3), and
     how many faces use each edge (e,)."""
     fe = np.stack([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]], axis=1).reshape(-1, 2)
     fe = np.sort(fe, axis=1)
-    edges, inverse, uses = np.unique(fe, axis=0, return_inverse=True, return_counts=True)
+    edges, inverse, uses = unique_pairs(fe, return_inverse=True, return_counts=True)
     return edges, inverse.reshape(-1, 3), uses
 
 

@@ -16,6 +16,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 
+from ..mesh import operators as ops
 from ..mesh.operators import vertex_face_incidence
 
 
@@ -35,7 +36,7 @@ def border_pairs(labels: np.ndarray, edges: np.ndarray) -> tuple[np.ndarray, np.
     p = np.sort(np.stack([a[cross], b[cross]], axis=1), axis=1)
     if len(p) == 0:
         return np.zeros((0, 2), np.int64), np.zeros(0, np.int64)
-    pairs, counts = np.unique(p, axis=0, return_counts=True)
+    pairs, counts = ops.unique_pairs(p, return_counts=True)
     return pairs.astype(np.int64), counts
 
 
@@ -123,7 +124,7 @@ def cell_components(labels: np.ndarray, edges: np.ndarray, n_cells: int) -> np.n
     A = sp.coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(n, n))
     _, comp = connected_components(A, directed=False)
     valid = labels >= 0
-    pairs = np.unique(np.stack([labels[valid], comp[valid]], axis=1), axis=0)
+    pairs = ops.unique_pairs(np.stack([labels[valid], comp[valid]], axis=1))
     return np.bincount(pairs[:, 0], minlength=n_cells)
 
 

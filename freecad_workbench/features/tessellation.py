@@ -43,10 +43,12 @@ TYPE = "Tessera::Tessellation"
 GROUP = "Tessellation"
 RESULT_GROUP = "Tessellation Result"
 
-#: Mirrors of ``core.tessellation.seeds.PLACEMENTS`` and ``core.fields.BACKENDS`` (kept here so that adding
-#: the properties does not import numpy; a test checks they agree).
+#: Mirrors of ``core.tessellation.seeds.PLACEMENTS``, ``core.fields.BACKENDS`` and
+#: ``core.mesh.growth_mesh.GROWTH_MESHES`` (kept here so that adding the properties does not import
+#: numpy; a test checks they agree).
 PLACEMENTS = ("random", "voxel", "lloyd")
 BACKENDS = ("auto", "opencl", "numpy")
+GROWTH_MESHES = ("auto", "uniform", "input")
 
 #: Version of the parameter hash's payload; bump it to make old documents regrow once.
 _HASH_VERSION = 1
@@ -67,6 +69,10 @@ PROPERTIES = (
     PropertySpec("App::PropertyEnumeration", "Backend", GROUP,
                  "Compute backend: auto (OpenCL if a device works, else numpy), opencl, numpy",
                  "auto", BACKENDS),
+    PropertySpec("App::PropertyEnumeration", "GrowthMesh", GROUP,
+                 "Where the fields grow: auto (a uniform remesh where the mesh's triangles are uneven), "
+                 "uniform (always the remesh, cells carried back to this mesh), input (this mesh itself)",
+                 "auto", GROWTH_MESHES),
     PropertySpec("App::PropertyString", "Status", RESULT_GROUP,
                  "Outcome of the last recompute or edit", "", mode=READ_ONLY, output=True),
     PropertySpec("App::PropertyInteger", "CellCount", RESULT_GROUP, "Number of cells", 0,
@@ -85,6 +91,8 @@ PROPERTIES = (
                  mode=READ_ONLY, output=True),
     PropertySpec("App::PropertyString", "BackendUsed", RESULT_GROUP,
                  "Backend and device of the last growth", "", mode=READ_ONLY, output=True),
+    PropertySpec("App::PropertyString", "GrowthMeshUsed", RESULT_GROUP,
+                 "Mesh the fields grew on in the last growth, and why", "", mode=READ_ONLY, output=True),
     PropertySpec("App::PropertyFloat", "GrowthSeconds", RESULT_GROUP,
                  "Time of the last growth (stepping only), s", 0.0, mode=READ_ONLY, output=True),
     PropertySpec("App::PropertyInteger", "GrowthRuns", RESULT_GROUP,
@@ -147,13 +155,24 @@ def parameter_hash(obj, fingerprint: str) -> str:
                "backend": str(obj.Backend)}
     if payload["placement"] == "lloyd":
         payload["lloyd_iters"] = int(obj.LloydIterations)
+    growth_mesh = str(getattr(obj, "GrowthMesh", "auto"))
+    if growth_mesh != "auto":   # documents made before the property keep their hash
+        payload["growth_mesh"] = growth_mesh
     return hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()
 
 
 #: The engine names parameters as the command line does; the Report view names properties.
 _OPTION_NAMES = (("--cells", "Cells"), ("--placement", "SeedPlacement"),
                  ("--lloyd-iters", "LloydIterations"), ("--seed", "Seed"),
-                 ("--backend", "Backend"))
+                 ("--backend", "Backend"), ("--growth-mesh", "GrowthMesh"))
+
+
+def describe_growth_mesh(info: dict) -> str:
+    """One line for a growth-mesh report (``Tessellation.summary()['growth_mesh']``)."""
+    if info.get("kind") == "uniform":
+        return (f"uniform remesh: {info['vertices']:,} vertices, edges {info['edge_mm']:.3g} mm "
+                f"(remeshed in {info['seconds_remesh']:.1f} s)")
+    return f"this mesh: {info.get('vertices', 0):,} vertices" + (f"; {info['note']}" if info.get("note") else "")
 
 
 def property_names(message: str) -> str:
@@ -265,7 +284,7 @@ class Tessellation(FeatureProxy):
 
         options = TessellationOptions(cells=int(obj.Cells), placement=str(obj.SeedPlacement),
                                       lloyd_iters=int(obj.LloydIterations), seed=int(obj.Seed),
-                                      backend=str(obj.Backend))
+                                      backend=str(obj.Backend), growth_mesh=str(obj.GrowthMesh))
         backend = get_backend(options.backend)
         for note in mesh.report.warnings:
             FreeCAD.Console.PrintLog(f"Tessera: {obj.Label}: mesh: {note}\n")
@@ -280,6 +299,7 @@ class Tessellation(FeatureProxy):
         obj.GrowthRuns = obj.GrowthRuns + 1
         obj.GrowthSeconds = float(tess.seconds_growth)
         obj.BackendUsed = f"{tess.backend} [{tess.device}]"
+        obj.GrowthMeshUsed = describe_growth_mesh(tess.summary()["growth_mesh"])
         publish(obj, editor, set_mesh=True)
         obj.Status = (f"ok: {tess.n_cells} cells on {context.n_input} points, grown in "
                       f"{tess.seconds_growth:.2f} s ({tess.steps} steps, {tess.backend})")
