@@ -147,3 +147,16 @@ def test_a_remesh_that_changes_the_surface_is_refused():
     two_v, two_f = np.r_[v, v + 500.0], np.r_[f, f + len(v)]
     both, why = gm.uniform_mesh(two_v, two_f, 20, two_v)
     assert both is not None and gm._pieces(len(both.vertices), both.faces) == 2, why
+
+
+def test_seeds_closer_than_an_edge_of_the_remesh_get_distinct_vertices():
+    from core.tessellation.tessellate import _nearest_distinct
+
+    v, _ = icosphere(2)
+    points = np.r_[v[:5], v[:5] + 1e-6, v[:1] - 1e-6]
+    out = _nearest_distinct(v, points)
+    assert len(np.unique(out)) == len(points)
+    np.testing.assert_array_equal(out[:5], np.arange(5))
+    # the stand-ins are the nearest free vertices: neighbours of the taken one
+    d = np.linalg.norm(v[out[5:]] - points[5:], axis=1)
+    assert d.max() < 2.5 * np.linalg.norm(v[0] - v[1]) + 1e-9

@@ -223,11 +223,7 @@ def grow_from_seeds(context: MeshContext, seed_vertices: np.ndarray, backend,
         state = FieldState.empty(len(context.vertices), context.params.slots)
         run = grow_fields(backend, context.problem, state, pins, progress=progress)
         return run.state, run.steps, run.seconds
-    from scipy.spatial import cKDTree
-
-    _, on_uniform = cKDTree(uniform.vertices).query(context.vertices[np.asarray(seed_vertices, dtype=np.int64)])
-    if len(np.unique(on_uniform)) < len(on_uniform):   # two seeds nearer each other than the remesh's edge
-        return grow_from_seeds(context, seed_vertices, backend, progress)
+    on_uniform = _nearest_distinct(uniform.vertices, context.vertices[np.asarray(seed_vertices, dtype=np.int64)])
     state = FieldState.empty(len(uniform.vertices), context.params.slots)
     run = grow_fields(backend, uniform_problem, state, Pins.from_seeds(on_uniform), progress=progress)
     n_cells = len(seed_vertices)
@@ -235,6 +231,29 @@ def grow_from_seeds(context: MeshContext, seed_vertices: np.ndarray, backend,
     carried = FieldState.from_sparse(phi, context.params.slots)
     carried.pin(Pins.from_seeds(seed_vertices))
     return carried, run.steps, run.seconds
+
+
+def _nearest_distinct(vertices: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """(s,) a distinct vertex (n, 3) for each point (s, 3) mm: its nearest, or for a point whose
+    nearest an earlier point took (two seeds closer than an edge), the nearest one still free."""
+    from scipy.spatial import cKDTree
+
+    tree = cKDTree(vertices)
+    _, near = tree.query(points)
+    out = np.asarray(near, dtype=np.int64).reshape(-1)
+    taken: set[int] = set()
+    for i, v in enumerate(out):
+        if int(v) in taken:
+            k = 8
+            while True:
+                _, cand = tree.query(points[i], k=min(k, len(vertices)))
+                free = [int(c) for c in np.atleast_1d(cand) if int(c) not in taken]
+                if free or k >= len(vertices):
+                    break
+                k *= 4
+            out[i] = free[0]
+        taken.add(int(out[i]))
+    return out
 
 
 def choose_growth_mesh(context: MeshContext, options: "TessellationOptions"
