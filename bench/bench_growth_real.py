@@ -4,7 +4,8 @@ Every model of ../shared/models and ../shared/models/corpus that intake accepts 
 scaled to 150 mm, with 30 and 200 random seeds (``initial_seeds``, seed 0), in one run:
 
 * Tessera on the mesh itself (``--growth-mesh input``: the input with long edges split) and on
-  the uniform growth mesh (``uniform``: an isotropic remesh, fields carried back), each timed as
+  the uniform growth mesh (``uniform``: an isotropic remesh, fields carried back), each from the
+  seeds and from a warm start (``--start voronoi``, "+voronoi"), each timed as
   setup (the growth problem: operators and eigenvalue; for uniform also the remesh and the
   transfer matrix), growth (the engine's clock) and the total a user waits for;
 * MeshLab's "Voronoi Vertex Coloring" (``compute_color_by_point_cloud_voronoi_projection``) from
@@ -49,6 +50,8 @@ from core.tessellation.tessellate import MeshContext, TessellationOptions, initi
 SHARED = Path(os.environ.get("TESSERA_SHARED_MODELS", ROOT.parent / "shared" / "models"))
 SECTION = "## Growth on real meshes"
 SIZE = 150.0   # mm, the models' largest extent
+#: growth mesh and start of each Tessera run ("+voronoi": the warm start)
+VARIANTS = ("input", "uniform", "input+voronoi", "uniform+voronoi")
 
 
 def model_files(names: list[str] | None) -> list[Path]:
@@ -97,10 +100,11 @@ def run_model(path: Path, cells: int, backend, meshlab: bool, sphere_cache: dict
     def accuracy(labels: np.ndarray) -> float | None:
         return None if ref is None else float(mass[labels == ref].sum() / mass.sum())
 
-    for kind in ("input", "uniform"):
+    for variant in VARIANTS:
+        kind, start = (variant.split("+") + ["seeds"])[:2]
         t0 = time.perf_counter()
         ctx = MeshContext(mesh.vertices, mesh.faces)
-        options = TessellationOptions(cells=cells, growth_mesh=kind)
+        options = TessellationOptions(cells=cells, growth_mesh=kind, start=start)
         try:
             if kind == "input":
                 ctx.problem
@@ -112,18 +116,18 @@ def run_model(path: Path, cells: int, backend, meshlab: bool, sphere_cache: dict
             tess = tessellate(ctx, options, backend)
             total = time.perf_counter() - t0
         except TesseraError as exc:
-            row[kind] = {"error": str(exc)[:120], "seconds_total": round(time.perf_counter() - t0, 2)}
-            log(f"  {path.stem} {cells}: {kind} failed: {exc}")
+            row[variant] = {"error": str(exc)[:120], "seconds_total": round(time.perf_counter() - t0, 2)}
+            log(f"  {path.stem} {cells}: {variant} failed: {exc}")
             continue
         g = tess.growth_mesh
         n_sphere, s_steps = sphere_steps(g["vertices"], cells, backend, sphere_cache)
-        row[kind] = {"kind": g["kind"], "growth_vertices": g["vertices"], "steps": tess.steps,
+        row[variant] = {"kind": g["kind"], "growth_vertices": g["vertices"], "steps": tess.steps,
                      "seconds_setup": round(setup, 3), "seconds_growth": round(tess.seconds_growth, 3),
                      "seconds_total": round(total, 3), "sphere_vertices": n_sphere, "sphere_steps": s_steps,
                      "accuracy": accuracy(tess.input_labels.astype(np.int64)),
                      "split_cells": int((tess.cell_pieces(on_input=True) > 1).sum()),
                      "note": g.get("note", "")}
-        log(f"  {path.stem} {cells}: {kind} ({g['kind']}, {g['vertices']} v) {tess.steps} steps "
+        log(f"  {path.stem} {cells}: {variant} ({g['kind']}, {g['vertices']} v) {tess.steps} steps "
             f"(sphere {s_steps}), growth {tess.seconds_growth:.2f} s, total {total:.2f} s")
     if meshlab:
         m = bench_meshlab(mesh.vertices, mesh.faces, seeds, timeout=300)
@@ -150,15 +154,16 @@ def table(rows: list[dict]) -> str:
     out = [head, "|" + "---|" * 14]
     for r in rows:
         ml = r.get("meshlab", {})
-        for kind in ("input", "uniform"):
-            t = r.get(kind)
+        for variant in VARIANTS:
+            t = r.get(variant)
             if t is None:
                 continue
             name = f"{r['model']} | {r['cells']} | {r['vertices']:,} | {r['edge_irregularity']:.2f}"
             if "error" in t:
-                out.append(f"| {name} | {kind} | | failed: {t['error']} | | | {_s(t['seconds_total'])} | | | | |")
+                out.append(f"| {name} | {variant} | | failed: {t['error']} | | | {_s(t['seconds_total'])} | | | | |")
                 continue
-            grown = t["kind"] if t["kind"] == kind else f"{t['kind']} ({t['note']})"
+            asked = variant.split("+")[0]
+            grown = variant if t["kind"] == asked else f"{variant}: grew on {t['kind']} ({t['note']})"
             ratio = "" if not ml.get("seconds") else f"{t['seconds_total'] / ml['seconds']:.0f}x"
             out.append(f"| {name} | {grown} | {t['growth_vertices']:,} | {t['steps']} ({t['sphere_steps']}) | "
                        f"{_s(t['seconds_setup'])} | {_s(t['seconds_growth'])} | {_s(t['seconds_total'])} | "
@@ -173,23 +178,27 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--no-meshlab", action="store_true")
     ap.add_argument("--json", help="write the rows as JSON here")
     ap.add_argument("--write", action="store_true", help="replace the section of BENCHMARKS.md")
+    ap.add_argument("--table-from", help="make the table (and --write) from a --json file of an earlier run")
     args = ap.parse_args(argv)
-    files = model_files(args.models)
-    if not files:
-        print(f"bench_growth_real: no models in {SHARED}", file=sys.stderr)
-        return 1
     backend = get_backend("auto")
+    if args.table_from:
+        rows = json.loads(Path(args.table_from).read_text())
+    else:
+        files = model_files(args.models)
+        if not files:
+            print(f"bench_growth_real: no models in {SHARED}", file=sys.stderr)
+            return 1
 
-    def log(msg: str) -> None:
-        print(msg, file=sys.stderr, flush=True)
+        def log(msg: str) -> None:
+            print(msg, file=sys.stderr, flush=True)
 
-    rows, spheres = [], {}
-    for path in files:
-        for cells in args.cells:
-            try:
-                rows.append(run_model(path, cells, backend, not args.no_meshlab, spheres, log))
-            except TesseraError as exc:
-                log(f"  {path.stem}: refused by intake: {exc}")
+        rows, spheres = [], {}
+        for path in files:
+            for cells in args.cells:
+                try:
+                    rows.append(run_model(path, cells, backend, not args.no_meshlab, spheres, log))
+                except TesseraError as exc:
+                    log(f"  {path.stem}: refused by intake: {exc}")
     text = table(rows)
     print(text)
     if args.json:

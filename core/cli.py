@@ -50,6 +50,10 @@ def _add_tessellation_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--growth-mesh", choices=("auto", "uniform", "input"), default="auto",
                    help="where the fields grow: uniform (an isotropic remesh, results carried back to the mesh), "
                         "input (the mesh itself), auto (default: uniform where its triangles are uneven)")
+    p.add_argument("--start", choices=("seeds", "voronoi"), default="seeds",
+                   help="seeds (default): the fields grow from the seeds; voronoi: they start from a geodesic "
+                        "Voronoi of the seeds and relax (a few steps instead of hundreds; other borders within "
+                        "the growth's own error)")
     p.add_argument("--units", default="mm", help="units of the input file: mm, cm, m or in (default mm)")
     p.add_argument("--size", type=float, help="scale the model so its largest extent is this many mm")
     p.add_argument("--repair", choices=("auto", "off"), default="auto",
@@ -175,7 +179,8 @@ def _tessellate(args, mesh, progress: bool):
     from .tessellation.tessellate import MeshContext, TessellationOptions, tessellate
 
     options = TessellationOptions(cells=args.cells, placement=args.placement, lloyd_iters=args.lloyd_iters,
-                                  seed=args.seed, backend=args.backend, growth_mesh=args.growth_mesh)
+                                  seed=args.seed, backend=args.backend, growth_mesh=args.growth_mesh,
+                                  start=args.start)
     context = MeshContext(mesh.vertices, mesh.faces)
     return tessellate(context, options, progress=_Progress(progress))
 
@@ -387,7 +392,7 @@ def cmd_demo(args) -> int:
     out.mkdir(parents=True, exist_ok=True)
     mesh = _load("default")
     ns = argparse.Namespace(cells=args.cells, placement="lloyd", lloyd_iters=3, seed=0, backend=args.backend,
-                            growth_mesh="auto")
+                            growth_mesh="auto", start="seeds")
     tess = _tessellate(ns, mesh, not args.quiet)
     ply, png = out / "tessellation.ply", out / "tessellation.png"
     _write_outputs(tess, str(ply), str(png))

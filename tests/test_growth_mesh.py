@@ -160,3 +160,30 @@ def test_seeds_closer_than_an_edge_of_the_remesh_get_distinct_vertices():
     # the stand-ins are the nearest free vertices: neighbours of the taken one
     d = np.linalg.norm(v[out[5:]] - points[5:], axis=1)
     assert d.max() < 2.5 * np.linalg.norm(v[0] - v[1]) + 1e-9
+
+
+def test_a_voronoi_warm_start_relaxes_in_a_few_steps_to_cells_as_accurate_as_growth():
+    v, f = icosphere(5)
+    ctx = MeshContext(v * 50.0, f)
+    backend = get_backend("numpy")
+    cold = tessellate(ctx, TessellationOptions(cells=40, seed=1, backend="numpy"), backend)
+    warm = tessellate(ctx, TessellationOptions(cells=40, seed=1, backend="numpy", start="voronoi"), backend)
+    np.testing.assert_array_equal(cold.seeds, warm.seeds)
+    assert warm.steps * 10 <= cold.steps, (warm.steps, cold.steps)
+    assert (warm.cell_pieces() == 1).all() and (warm.labels >= 0).all()
+    acc_cold = _spherical_accuracy(ctx.vertices, cold.labels, cold.seeds)
+    acc_warm = _spherical_accuracy(ctx.vertices, warm.labels, warm.seeds)
+    assert acc_warm >= acc_cold - 0.005, (acc_warm, acc_cold)
+    # borders are neutral in the layered-field model: the two agree up to the growth's own error
+    assert np.mean(warm.labels == cold.labels) >= 0.95
+    st = warm.state
+    np.testing.assert_allclose(st.base + st.vals.sum(axis=1), 1.0, atol=1e-9)
+
+
+def test_a_warm_start_on_a_uniform_mesh_of_a_scan():
+    mesh = rescale(load_mesh(model_path("spot")), 150.0)
+    ctx = MeshContext(mesh.vertices, mesh.faces)
+    warm = tessellate(ctx, TessellationOptions(cells=30, backend="numpy", growth_mesh="uniform", start="voronoi"),
+                      get_backend("numpy"))
+    assert warm.growth_mesh["kind"] == "uniform" and warm.steps <= 60
+    assert (warm.cell_pieces(on_input=True) == 1).all() and (warm.labels >= 0).all()

@@ -33,9 +33,12 @@ MAX_VERTICES = 250_000
 #: ``auto`` mode: icospheres 0.07, the built-in vase 0.20, the Stanford bunny 0.25, scans and
 #: game models 0.4-0.9 (see BENCHMARKS.md).
 IRREGULAR_EDGES = 0.35
-#: A remesh is kept only if its area is within this fraction of the input's and it has as many
-#: connected pieces; otherwise the growth runs on the input mesh.
+#: A remesh is kept only if its area is within this fraction of the input's, it has as many
+#: connected pieces and no edge longer than LONGEST_EDGE; otherwise the growth runs on the input.
 AREA_TOLERANCE = 0.05
+#: ... and if no edge is longer than this many target edge lengths (a remesh of a mesh with
+#: slivers and tiny pieces can leave folded strips of long thin triangles).
+LONGEST_EDGE = 6.0
 GROWTH_MESHES = ("auto", "uniform", "input")
 
 
@@ -203,6 +206,10 @@ def uniform_mesh(vertices: np.ndarray, faces: np.ndarray, cells: int, targets: n
     area_in, area_out = surface_area(vertices, faces), surface_area(gv, gf) if len(gf) else 0.0
     if abs(area_out - area_in) > AREA_TOLERANCE * area_in:
         return None, f"the remesh changed the area by {100 * (area_out / area_in - 1):+.1f}%"
+    e = ops.edges_unique(gf)
+    longest = float(np.linalg.norm(gv[e[:, 0]] - gv[e[:, 1]], axis=1).max()) / edge
+    if longest > LONGEST_EDGE:
+        return None, f"the remesh left edges {longest:.0f} times the target length (folds)"
     pieces_in, pieces_out = _pieces(len(vertices), np.asarray(faces)), _pieces(len(gv), gf)
     if pieces_in != pieces_out:
         return None, f"the remesh has {pieces_out} pieces where the input has {pieces_in}"

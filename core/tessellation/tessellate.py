@@ -6,6 +6,7 @@
 from __future__ import annotations
 
 import logging
+import time
 from dataclasses import dataclass, field
 from functools import cached_property
 
@@ -20,6 +21,7 @@ from ..errors import ParameterError, TesseraError
 from ..fields import FieldState, GrowthParams, GrowthProblem, Pins, get_backend, grow_fields
 from ..fields.stepping import ProgressFn
 from ..mesh.refine import refine_long_edges
+from .warm_start import STARTS, voronoi_state
 
 log = logging.getLogger("tessera")
 
@@ -36,6 +38,8 @@ class TessellationOptions:
     growth_mesh : where the fields grow: 'uniform' (an isotropic remesh sized from the cell
         count, results carried back to the mesh), 'input' (the mesh with its long edges split),
         or 'auto' (uniform where the mesh's edge lengths vary more than IRREGULAR_EDGES)
+    start : 'seeds' (the fields grow from the seeds) or 'voronoi' (they start from a graph
+        geodesic Voronoi of the seeds with shaped bands and relax: core.tessellation.warm_start)
     """
 
     cells: int = 50
@@ -45,6 +49,7 @@ class TessellationOptions:
     backend: str = "auto"
     growth: GrowthParams = field(default_factory=GrowthParams)
     growth_mesh: str = "auto"
+    start: str = "seeds"
 
     def __post_init__(self) -> None:
         if not isinstance(self.cells, (int, np.integer)) or self.cells < 1:
@@ -55,6 +60,8 @@ class TessellationOptions:
             raise ParameterError(f"--lloyd-iters must be >= 0, got {self.lloyd_iters}")
         if self.growth_mesh not in GROWTH_MESHES:
             raise ParameterError(f"--growth-mesh must be one of {', '.join(GROWTH_MESHES)}, got {self.growth_mesh!r}")
+        if self.start not in STARTS:
+            raise ParameterError(f"--start must be one of {', '.join(STARTS)}, got {self.start!r}")
 
 
 class MeshContext:
@@ -212,25 +219,38 @@ class Tessellation:
         }
 
 
+def _start_state(vertices: np.ndarray, faces: np.ndarray, edges: np.ndarray, scale: float, seeds: np.ndarray,
+                 slots: int, start: str) -> tuple[FieldState, float]:
+    """The state growth starts from, and the seconds it took to build (0 for 'seeds')."""
+    if start != "voronoi":
+        return FieldState.empty(len(vertices), slots), 0.0
+    t0 = time.perf_counter()
+    state = voronoi_state(vertices * scale, faces, edges, seeds, slots)
+    return state, time.perf_counter() - t0
+
+
 def grow_from_seeds(context: MeshContext, seed_vertices: np.ndarray, backend,
                     progress: ProgressFn | None = None, uniform: UniformMesh | None = None,
-                    uniform_problem: GrowthProblem | None = None) -> tuple[FieldState, int, float]:
-    """Grow fields from scratch: one cell per seed vertex, on the context's growth mesh or, given
-    ``uniform`` (and its problem), on that mesh with the fields carried back by its barycentric
-    transfer. Returns (state on the context's growth mesh, steps, seconds)."""
+                    uniform_problem: GrowthProblem | None = None, start: str = "seeds"
+                    ) -> tuple[FieldState, int, float]:
+    """Grow fields: one cell per seed vertex, on the context's growth mesh or, given ``uniform``
+    (and its problem), on that mesh with the fields carried back by its barycentric transfer;
+    from the seeds or (start 'voronoi') from a warm Voronoi state. Returns (state on the
+    context's growth mesh, steps, seconds; building a warm state counts as growth)."""
+    slots = context.params.slots
+    seeds = np.asarray(seed_vertices, dtype=np.int64)
     if uniform is None:
-        pins = Pins.from_seeds(seed_vertices)
-        state = FieldState.empty(len(context.vertices), context.params.slots)
-        run = grow_fields(backend, context.problem, state, pins, progress=progress)
-        return run.state, run.steps, run.seconds
-    on_uniform = _nearest_distinct(uniform.vertices, context.vertices[np.asarray(seed_vertices, dtype=np.int64)])
-    state = FieldState.empty(len(uniform.vertices), context.params.slots)
+        state, prep = _start_state(context.vertices, context.faces, context.edges, context.scale, seeds, slots, start)
+        run = grow_fields(backend, context.problem, state, Pins.from_seeds(seeds), progress=progress)
+        return run.state, run.steps, run.seconds + prep
+    on_uniform = _nearest_distinct(uniform.vertices, context.vertices[seeds])
+    state, prep = _start_state(uniform.vertices, uniform.faces, ops.edges_unique(uniform.faces), uniform_problem.scale,
+                               on_uniform, slots, start)
     run = grow_fields(backend, uniform_problem, state, Pins.from_seeds(on_uniform), progress=progress)
-    n_cells = len(seed_vertices)
-    phi = (uniform.transfer @ run.state.to_sparse(n_cells).T).T
-    carried = FieldState.from_sparse(phi, context.params.slots)
-    carried.pin(Pins.from_seeds(seed_vertices))
-    return carried, run.steps, run.seconds
+    phi = (uniform.transfer @ run.state.to_sparse(len(seeds)).T).T
+    carried = FieldState.from_sparse(phi, slots)
+    carried.pin(Pins.from_seeds(seeds))
+    return carried, run.steps, run.seconds + prep
 
 
 def _nearest_distinct(vertices: np.ndarray, points: np.ndarray) -> np.ndarray:
@@ -296,7 +316,7 @@ def tessellate(context: MeshContext, options: TessellationOptions, backend=None,
     uniform, uniform_problem, growth_info = choose_growth_mesh(context, options)
 
     def grow(seed_vertices: np.ndarray) -> tuple[FieldState, int, float]:
-        return grow_from_seeds(context, seed_vertices, backend, progress, uniform, uniform_problem)
+        return grow_from_seeds(context, seed_vertices, backend, progress, uniform, uniform_problem, options.start)
 
     iters = options.lloyd_iters if options.placement == "lloyd" else 0
     state, steps_total, t_total = grow(seeds)
