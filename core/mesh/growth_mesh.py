@@ -58,9 +58,10 @@ class UniformMesh:
     seconds: float
 
 
-def edge_irregularity(vertices: np.ndarray, faces: np.ndarray) -> float:
-    """Coefficient of variation (std / mean) of the mesh's edge lengths."""
-    e = ops.edges_unique(np.asarray(faces, dtype=np.int64))
+def edge_irregularity(vertices: np.ndarray, faces: np.ndarray, edges: np.ndarray | None = None) -> float:
+    """Coefficient of variation (std / mean) of the mesh's edge lengths (edges: its unique edges,
+    computed when not given)."""
+    e = ops.edges_unique(np.asarray(faces, dtype=np.int64)) if edges is None else edges
     length = np.linalg.norm(vertices[e[:, 0]] - vertices[e[:, 1]], axis=1)
     return float(length.std() / max(length.mean(), 1e-300))
 

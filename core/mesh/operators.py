@@ -12,19 +12,34 @@ import scipy.sparse as sp
 
 
 def unique_pairs(pairs: np.ndarray, return_inverse: bool = False, return_counts: bool = False):
-    """``np.unique(pairs, axis=0, ...)`` for (k, 2) non-negative integer rows, as one int64 key per
-    row (several times faster on meshes: numpy's row-wise unique sorts structured rows).
+    """``np.unique(pairs, axis=0, ...)`` for (k, 2) non-negative integer rows, through one int64 key
+    per row and a sort (numpy's row-wise unique sorts structured rows, and its hashed 1-D unique
+    is slower than a sort on mesh-sized arrays: both several times slower).
 
     Returns the unique rows (u, 2) int64 in lexicographic order, then the inverse (k,) and the
     counts (u,) if asked for, as ``np.unique`` does."""
     p = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
     base = int(p.max()) + 1 if len(p) else 1
-    out = np.unique(p[:, 0] * base + p[:, 1], return_inverse=return_inverse, return_counts=return_counts)
-    keys = out[0] if isinstance(out, tuple) else out
+    key = p[:, 0] * base + p[:, 1]
+    if return_inverse or return_counts:
+        order = np.argsort(key, kind="stable")
+        key = key[order]
+    else:
+        key = np.sort(key)
+    first = np.ones(len(key), dtype=bool)
+    first[1:] = key[1:] != key[:-1]
+    keys = key[first]
     rows = np.stack([keys // base, keys % base], axis=1)
-    if not isinstance(out, tuple):
+    if not (return_inverse or return_counts):
         return rows
-    return (rows, *[x.ravel() for x in out[1:]])
+    out = [rows]
+    if return_inverse:
+        inverse = np.empty(len(key), dtype=np.int64)
+        inverse[order] = np.cumsum(first) - 1
+        out.append(inverse)
+    if return_counts:
+        out.append(np.diff(np.append(np.flatnonzero(first), len(key))))
+    return tuple(out)
 
 
 def edges_unique(faces: np.ndarray) -> np.ndarray:

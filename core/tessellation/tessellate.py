@@ -80,7 +80,9 @@ class MeshContext:
         self.input_faces = np.asarray(faces, dtype=np.int64)
         self.params = params or GrowthParams()
         self.n_input = len(self.input_vertices)
-        self.scale = self.params.target_edge / ops.mean_edge_length(self.input_vertices, self.input_faces)
+        e = self.input_edges
+        self.scale = self.params.target_edge / float(
+            np.linalg.norm(self.input_vertices[e[:, 0]] - self.input_vertices[e[:, 1]], axis=1).mean())
         self.vertices, self.faces = refine_long_edges(self.input_vertices, self.input_faces,
                                                       self.params.max_edge / self.scale)
 
@@ -90,7 +92,7 @@ class MeshContext:
 
     @cached_property
     def edges(self) -> np.ndarray:
-        return ops.edges_unique(self.faces)
+        return self.input_edges if not self.refined else ops.edges_unique(self.faces)
 
     @cached_property
     def mass(self) -> np.ndarray:
@@ -118,7 +120,7 @@ class MeshContext:
     @cached_property
     def edge_irregularity(self) -> float:
         """std / mean of the input's edge lengths (0.07 on an icosphere, 0.4-0.9 on scans)."""
-        return edge_irregularity(self.input_vertices, self.input_faces)
+        return edge_irregularity(self.input_vertices, self.input_faces, self.input_edges)
 
     def uniform(self, cells: int) -> tuple[UniformMesh | None, GrowthProblem | None, str]:
         """The uniform growth mesh for ``cells`` cells, its growth problem, and why there is none
