@@ -469,6 +469,17 @@ def run():
         result["dec_status"] = dec.Status
         result["dec_shell"] = float(dec.Shell)
         result["dec_shells"] = dec.ShellCount
+        # each shell in its cell's colour: the colour the tessellation shows on that cell's faces
+        labels, face_colors = list(tess.Labels), list(tess.FaceColors)
+        shown = {}
+        for i, (a, b, c) in enumerate(tess.Mesh.Topology[1]):
+            if labels[a] == labels[b] == labels[c]:
+                shown.setdefault(labels[a], [round(x, 3) for x in face_colors[i][:3]])
+        result["shell_colours"] = [
+            [[round(x, 3) for x in s.ViewObject.ShapeColor[:3]], shown.get(tess.CellIds[s.PartCell])]
+            for s in dec.Group if getattr(s, "PartKind", "") == "shell"]
+        profile = [g for g in dec.Group if g.Label == "StepProfile"]
+        result["profile_visible"] = [s.Visibility for g in profile for s in g.Group]
         tess.Visibility = False
         view.viewIsometric()
         view.fitAll()
@@ -588,6 +599,13 @@ def test_gui_edit_panel_insert_then_decompose_and_fabricate(tmp_path: Path):
         "one colour covers half the model: the cells are not coloured (selection highlight?)"
     final_clusters, final_pixels = _colour_clusters(final_image)
     assert final_pixels > 10_000 and final_clusters >= 2, (final_clusters, final_pixels)
+
+    # shells wear their cells' colours (a user matches a shell to its cell); the step profile,
+    # labelled for what it is, waits hidden
+    pairs = result["shell_colours"]
+    assert len(pairs) == CELLS + 1 and all(shell == cell for shell, cell in pairs), pairs
+    assert len({tuple(shell) for shell, _ in pairs}) >= 4, pairs
+    assert result["profile_visible"] and not any(result["profile_visible"]), result["profile_visible"]
 
     # the whole window, as the docs show it: the Tessera toolbar, the task panel while editing,
     # the model tree with the stage objects and a decomposition in the 3D view

@@ -481,9 +481,10 @@ def publish(obj, dec, seconds: float) -> None:
     for part in dec.skeleton:
         specs.append((part.name, "Mesh::Feature", part.name,
                       _colored(mesh_fill(part, PartKind="skeleton"), SKELETON_COLOR)))
+    colours = _shell_colours(obj, dec)
     for part in dec.shells:
         specs.append((part.name, "Mesh::Feature", part.name,
-                      _colored(mesh_fill(part, PartKind="shell"), SHELL_COLOR)))
+                      _colored(mesh_fill(part, PartKind="shell"), colours.get(part.name, SHELL_COLOR))))
     # a fabrication made from these parts shows its own: new parts stay hidden then
     downstream = any(getattr(getattr(o, "Proxy", None), "Type", "") == "Tessera::Fabrication"
                      for o in obj.InList)
@@ -516,13 +517,34 @@ def publish(obj, dec, seconds: float) -> None:
             "can follow (see Report)\n")
 
 
+def _shell_colours(obj, dec) -> dict:
+    """Each shell's colour: its cell's in the Tessellation (``tessellation.cell_palette``), so a
+    user matches a shell to its cell; SHELL_COLOR where the cell is not known."""
+    from freecad_workbench.features.tessellation import cell_palette
+
+    tess_obj = getattr(obj, "Tessellation", None)
+    ids = list(getattr(tess_obj, "CellIds", []) or [])
+    if not ids:
+        return {}
+    flat = list(getattr(tess_obj, "Adjacency", []) or [])
+    palette = cell_palette(ids, [flat[i:i + 2] for i in range(0, len(flat) - 1, 2)])
+    out = {}
+    for part in dec.shells:
+        cell = dec.source_cell(int(part.cell))
+        if 0 <= cell < len(palette):
+            out[part.name] = tuple(float(x) for x in palette[cell])
+    return out
+
+
 PROFILE_KEY = "inlay_profile"
+#: The profile group's label: what it is, for a user who finds it in the tree.
+PROFILE_LABEL = "StepProfile"
 
 
 def _profile_spec(obj, dec) -> ChildSpec:
-    """The ``InlayProfile`` group: the staircase's section across a border, extruded and made by
+    """The ``StepProfile`` group: the staircase's section across a border, extruded and made by
     cadquery (``features.profile``), standing beside the model with its surface line at the
-    model's top and the depth downwards."""
+    model's top and the depth downwards; hidden when made (Space shows it)."""
     from freecad_workbench.features.profile import EXTRUSION, SHELL_SHOWN, profile_breps
 
     params = dec.params
@@ -537,9 +559,9 @@ def _profile_spec(obj, dec) -> ChildSpec:
         solids.append((f"profile_{name}", "Part::Feature", f"profile_{name}", _placed_shape(text, place, rgb)))
 
     def fill(group) -> None:
-        sync_children(group, solids, f"{obj.Name}_profile")
+        sync_children(group, solids, f"{obj.Name}_profile", new_visible=False)   # shown on demand
 
-    return (PROFILE_KEY, "App::DocumentObjectGroup", "InlayProfile", fill)
+    return (PROFILE_KEY, "App::DocumentObjectGroup", PROFILE_LABEL, fill)
 
 
 def _placed_shape(text: str, placement, rgb) -> Callable:

@@ -310,11 +310,25 @@ class Tessellation(FeatureProxy):
                 f"{discarded} earlier edit{'s' * (discarded != 1)} discarded\n")
 
 
+def cell_palette(ids, pairs):
+    """(c, 3) RGB in 0..1 of cells ``ids`` (ascending) with neighbouring id pairs (k, 2): the
+    colours the Tessellation shows, and its Decomposition's shells take (cells renumbered
+    0..c-1 in id order, as ``TessellationEditor.to_tessellation`` does, for the colouring)."""
+    import numpy as np
+
+    from core.output.colors import cell_colors
+
+    ids = np.asarray(ids, dtype=np.int64)
+    pairs = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
+    compact = np.searchsorted(ids, pairs) if len(ids) else pairs
+    return cell_colors(compact, len(ids)).astype(np.float64) / 255.0
+
+
 def publish(obj, editor, set_mesh: bool) -> None:
     """Write the editor's results into the object's properties (``Mesh`` too if ``set_mesh``)."""
     import numpy as np
 
-    from core.output.colors import UNLABELLED_COLOR, cell_colors
+    from core.output.colors import UNLABELLED_COLOR
 
     from freecad_workbench.features.meshconv import freecad_mesh
 
@@ -323,10 +337,7 @@ def publish(obj, editor, set_mesh: bool) -> None:
     ids = np.asarray(editor.cell_ids, dtype=np.int64)
     seeds = [int(editor.cells[c].pins[0]) for c in ids.tolist()]
     pairs = np.asarray(editor.adjacency(), dtype=np.int64).reshape(-1, 2)
-
-    # Colours: cells renumbered 0..c-1 in id order for the graph colouring.
-    compact = np.searchsorted(ids, pairs) if len(ids) else pairs
-    palette = cell_colors(compact, len(ids)).astype(np.float64) / 255.0
+    palette = cell_palette(ids, pairs)
     faces = np.asarray(ctx.input_faces, dtype=np.int64)
     corner = labels[faces]  # (m, 3)
     face_label = np.where(corner[:, 1] == corner[:, 2], corner[:, 1], corner[:, 0])
