@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+from collections import Counter
+from itertools import combinations
+
 import json
 
 import numpy as np
@@ -44,16 +47,10 @@ def triple_points(labels: np.ndarray, faces: np.ndarray) -> list[tuple[int, int,
 
 
 def edge_counts(edges: np.ndarray, faces) -> np.ndarray:
-    """(k,) number of faces (cell tuples) holding each edge (i, j) as a pair of their cells."""
-    index = {(int(i), int(j)): e for e, (i, j) in enumerate(edges)}
-    counts = np.zeros(len(edges), dtype=np.int64)
-    for f in faces:
-        for a in range(len(f)):
-            for b in range(a + 1, len(f)):
-                e = index.get((f[a], f[b]))
-                if e is not None:
-                    counts[e] += 1
-    return counts
+    """(k,) number of faces (cell tuples) holding each edge (i, j) as a pair of their cells:
+    counted over all pairs of each face, independently of ``DualMesh``'s own count."""
+    held = Counter(tuple(sorted((int(a), int(b)))) for f in faces for a, b in combinations(f, 2))
+    return np.array([held[(int(i), int(j))] for i, j in edges], dtype=np.int64)
 
 
 # ---------------------------------------------------------------------------------------------
