@@ -13,7 +13,7 @@ import trimesh
 from conftest import model_path
 from core.errors import TesseraError
 from core.fields import FieldState, GrowthParams, get_backend
-from core.geometry.distance import triangle_distance
+from core.geometry.distance import closest_points, triangle_distance
 from core.mesh import growth_mesh as gm
 from core.mesh.intake import load_mesh, rescale
 from core.mesh.models import icosphere
@@ -28,7 +28,7 @@ def test_closest_points_match_the_exact_distance():
     rng = np.random.default_rng(1)
     a, b, c = (rng.normal(size=(4000, 3)) for _ in range(3))
     p = rng.normal(size=(4000, 3)) * 2.0
-    d2, w = gm.closest_points(p, a, b, c)
+    d2, w = closest_points(p, a, b, c)
     np.testing.assert_allclose(np.sqrt(d2), triangle_distance(p, a, b, c), rtol=1e-9, atol=1e-12)
     assert (w >= -1e-12).all() and np.allclose(w.sum(axis=1), 1.0)
     q = w[:, :1] * a + w[:, 1:2] * b + w[:, 2:] * c

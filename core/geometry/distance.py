@@ -58,6 +58,47 @@ def triangle_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray
     return np.linalg.norm(p - nearest, axis=-1)
 
 
+def closest_points(points: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """Closest point of each triangle (a, b, c) to each point, as barycentric weights.
+
+    points, a, b, c : (k, 3) mm. Returns squared distances (k,) mm^2 and weights (k, 3), >= 0
+    and summing to 1 (the regions of a triangle's plane: inside, an edge, a corner).
+    """
+    ab, ac, ap = b - a, c - a, points - a
+    d1, d2 = np.einsum("ij,ij->i", ab, ap), np.einsum("ij,ij->i", ac, ap)
+    bp = points - b
+    d3, d4 = np.einsum("ij,ij->i", ab, bp), np.einsum("ij,ij->i", ac, bp)
+    cp = points - c
+    d5, d6 = np.einsum("ij,ij->i", ab, cp), np.einsum("ij,ij->i", ac, cp)
+    va, vb, vc = d3 * d6 - d5 * d4, d5 * d2 - d1 * d6, d1 * d4 - d3 * d2
+    tiny = 1e-300
+    w = np.empty((len(points), 3))
+    denom = np.maximum(va + vb + vc, tiny)
+    w[:, 1], w[:, 2] = vb / denom, vc / denom                       # inside the face
+    w[:, 0] = 1.0 - w[:, 1] - w[:, 2]
+
+    def put(mask: np.ndarray, wa, wb, wc) -> None:
+        w[mask, 0], w[mask, 1], w[mask, 2] = wa[mask], wb[mask], wc[mask]
+
+    zero, one = np.zeros(len(points)), np.ones(len(points))
+    t_bc = (d4 - d3) / np.maximum((d4 - d3) + (d5 - d6), tiny)
+    # the regions in reverse order of precedence (a later one wins): corner a, corner b, edge ab,
+    # corner c, edge ac, edge bc, inside
+    put((va <= 0) & (d4 - d3 >= 0) & (d5 - d6 >= 0), zero, 1 - t_bc, t_bc)      # edge bc
+    t_ac = d2 / np.maximum(d2 - d6, tiny)
+    put((vb <= 0) & (d2 >= 0) & (d6 <= 0), 1 - t_ac, zero, t_ac)                # edge ac
+    put((d6 >= 0) & (d5 <= d6), zero, zero, one)                                # corner c
+    t_ab = d1 / np.maximum(d1 - d3, tiny)
+    put((vc <= 0) & (d1 >= 0) & (d3 <= 0), 1 - t_ab, t_ab, zero)                # edge ab
+    put((d3 >= 0) & (d4 <= d3), zero, one, zero)                                # corner b
+    put((d1 <= 0) & (d2 <= 0), one, zero, zero)                                 # corner a
+    np.clip(w, 0.0, 1.0, out=w)
+    w /= w.sum(axis=1, keepdims=True)
+    q = w[:, :1] * a + w[:, 1:2] * b + w[:, 2:] * c
+    return np.einsum("ij,ij->i", points - q, points - q), w
+
+
 def nearest_of_candidates(points: np.ndarray, triangles: np.ndarray, candidates: np.ndarray,
                           rows: np.ndarray | None = None) -> np.ndarray:
     """(p,) mm: each point's (p, 3) distance to the nearest of its candidate triangles

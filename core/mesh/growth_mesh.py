@@ -21,6 +21,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.spatial import cKDTree
 
+from ..geometry.distance import closest_points
 from . import operators as ops
 from .refine import refine_long_edges
 
@@ -77,9 +78,7 @@ def boundary_vertices(n: int, faces: np.ndarray) -> np.ndarray:
 
 def surface_area(vertices: np.ndarray, faces: np.ndarray) -> float:
     """Total area, mm^2. vertices : (n, 3) mm; faces : (m, 3) int."""
-    v = np.asarray(vertices, dtype=np.float64)
-    f = np.asarray(faces, dtype=np.int64)
-    return float(0.5 * np.linalg.norm(np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]), axis=1).sum())
+    return float(ops.face_areas(np.asarray(vertices, dtype=np.float64), np.asarray(faces, dtype=np.int64)).sum())
 
 
 def growth_edge_length(vertices: np.ndarray, faces: np.ndarray, cells: int) -> float:
@@ -119,53 +118,11 @@ def remesh(vertices: np.ndarray, faces: np.ndarray, edge_mm: float, iterations: 
                          i=int(iterations), h=float(edge_mm), project=True)
     U = np.asarray(U, dtype=np.float64)
     G = np.asarray(G, dtype=np.int64)
-    area = 0.5 * np.linalg.norm(np.cross(U[G[:, 1]] - U[G[:, 0]], U[G[:, 2]] - U[G[:, 0]]), axis=1)
-    G = G[area > 1e-8 * edge_mm**2]
+    G = G[ops.face_areas(U, G) > 1e-8 * edge_mm**2]
     used = np.unique(G)
     remap = np.full(len(U), -1, dtype=np.int64)
     remap[used] = np.arange(len(used))
     return np.ascontiguousarray(U[used]), remap[G]
-
-
-def closest_points(points: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray
-                   ) -> tuple[np.ndarray, np.ndarray]:
-    """Closest point of each triangle (a, b, c) to each point, as barycentric weights.
-
-    points, a, b, c : (k, 3) mm. Returns squared distances (k,) mm^2 and weights (k, 3), >= 0
-    and summing to 1 (the regions of a triangle's plane: inside, an edge, a corner).
-    """
-    ab, ac, ap = b - a, c - a, points - a
-    d1, d2 = np.einsum("ij,ij->i", ab, ap), np.einsum("ij,ij->i", ac, ap)
-    bp = points - b
-    d3, d4 = np.einsum("ij,ij->i", ab, bp), np.einsum("ij,ij->i", ac, bp)
-    cp = points - c
-    d5, d6 = np.einsum("ij,ij->i", ab, cp), np.einsum("ij,ij->i", ac, cp)
-    va, vb, vc = d3 * d6 - d5 * d4, d5 * d2 - d1 * d6, d1 * d4 - d3 * d2
-    tiny = 1e-300
-    w = np.empty((len(points), 3))
-    denom = np.maximum(va + vb + vc, tiny)
-    w[:, 1], w[:, 2] = vb / denom, vc / denom                       # inside the face
-    w[:, 0] = 1.0 - w[:, 1] - w[:, 2]
-
-    def put(mask: np.ndarray, wa, wb, wc) -> None:
-        w[mask, 0], w[mask, 1], w[mask, 2] = wa[mask], wb[mask], wc[mask]
-
-    zero, one = np.zeros(len(points)), np.ones(len(points))
-    t_bc = (d4 - d3) / np.maximum((d4 - d3) + (d5 - d6), tiny)
-    # the regions in reverse order of precedence (a later one wins): corner a, corner b, edge ab,
-    # corner c, edge ac, edge bc, inside
-    put((va <= 0) & (d4 - d3 >= 0) & (d5 - d6 >= 0), zero, 1 - t_bc, t_bc)      # edge bc
-    t_ac = d2 / np.maximum(d2 - d6, tiny)
-    put((vb <= 0) & (d2 >= 0) & (d6 <= 0), 1 - t_ac, zero, t_ac)                # edge ac
-    put((d6 >= 0) & (d5 <= d6), zero, zero, one)                                # corner c
-    t_ab = d1 / np.maximum(d1 - d3, tiny)
-    put((vc <= 0) & (d1 >= 0) & (d3 <= 0), 1 - t_ab, t_ab, zero)                # edge ab
-    put((d3 >= 0) & (d4 <= d3), zero, one, zero)                                # corner b
-    put((d1 <= 0) & (d2 <= 0), one, zero, zero)                                 # corner a
-    np.clip(w, 0.0, 1.0, out=w)
-    w /= w.sum(axis=1, keepdims=True)
-    q = w[:, :1] * a + w[:, 1:2] * b + w[:, 2:] * c
-    return np.einsum("ij,ij->i", points - q, points - q), w
 
 
 def barycentric_transfer(vertices: np.ndarray, faces: np.ndarray, points: np.ndarray,

@@ -53,9 +53,10 @@ def edges_unique(faces: np.ndarray) -> np.ndarray:
     return unique_pairs(e)
 
 
-def mean_edge_length(vertices: np.ndarray, faces: np.ndarray) -> float:
-    """Mean length of the unique edges, in the vertices' units."""
-    e = edges_unique(faces)
+def mean_edge_length(vertices: np.ndarray, faces: np.ndarray, edges: np.ndarray | None = None) -> float:
+    """Mean length of the unique edges, in the vertices' units (edges: ``edges_unique(faces)`` when
+    the caller has it)."""
+    e = edges_unique(faces) if edges is None else edges
     return float(np.linalg.norm(vertices[e[:, 0]] - vertices[e[:, 1]], axis=1).mean())
 
 

@@ -80,9 +80,8 @@ class MeshContext:
         self.input_faces = np.asarray(faces, dtype=np.int64)
         self.params = params or GrowthParams()
         self.n_input = len(self.input_vertices)
-        e = self.input_edges
-        self.scale = self.params.target_edge / float(
-            np.linalg.norm(self.input_vertices[e[:, 0]] - self.input_vertices[e[:, 1]], axis=1).mean())
+        self.scale = self.params.target_edge / ops.mean_edge_length(self.input_vertices, self.input_faces,
+                                                                    self.input_edges)
         self.vertices, self.faces = refine_long_edges(self.input_vertices, self.input_faces,
                                                       self.params.max_edge / self.scale)
 
@@ -221,12 +220,14 @@ class Tessellation:
         }
 
 
-def _start_state(vertices: np.ndarray, faces: np.ndarray, edges: np.ndarray, scale: float, seeds: np.ndarray,
+def _start_state(vertices: np.ndarray, faces: np.ndarray, edges: np.ndarray | None, scale: float, seeds: np.ndarray,
                  slots: int, start: str) -> tuple[FieldState, float]:
-    """The state growth starts from, and the seconds it took to build (0 for 'seeds')."""
+    """The state growth starts from, and the seconds it took to build (0 for 'seeds'); edges :
+    the mesh's unique edges, or None to compute them (only a warm start needs them)."""
     if start != "voronoi":
         return FieldState.empty(len(vertices), slots), 0.0
     t0 = time.perf_counter()
+    edges = ops.edges_unique(faces) if edges is None else edges
     state = voronoi_state(vertices * scale, faces, edges, seeds, slots)
     return state, time.perf_counter() - t0
 
@@ -246,7 +247,7 @@ def grow_from_seeds(context: MeshContext, seed_vertices: np.ndarray, backend,
         run = grow_fields(backend, context.problem, state, Pins.from_seeds(seeds), progress=progress)
         return run.state, run.steps, run.seconds + prep
     on_uniform = _nearest_distinct(uniform.vertices, context.vertices[seeds])
-    state, prep = _start_state(uniform.vertices, uniform.faces, ops.edges_unique(uniform.faces), uniform_problem.scale,
+    state, prep = _start_state(uniform.vertices, uniform.faces, None, uniform_problem.scale,
                                on_uniform, slots, start)
     run = grow_fields(backend, uniform_problem, state, Pins.from_seeds(on_uniform), progress=progress)
     phi = (uniform.transfer @ run.state.to_sparse(len(seeds)).T).T
