@@ -13,7 +13,10 @@ import numpy as np
 
 from . import __version__
 from .errors import TesseraError
+from .analysis.analyse import ELEMENT_SIZE, PREVIEW_ELEMENT_SIZE
 from .fields import BACKENDS
+from .partition import command as partition_command
+from .paths import command as paths_command
 from .tessellation.seeds import PLACEMENTS
 
 log = logging.getLogger("tessera")
@@ -134,6 +137,38 @@ def _parser() -> argparse.ArgumentParser:
     fb.add_argument("-o", "--output", required=True, help="output folder")
     fb.add_argument("--json", action="store_true", help="print the report as JSON on stdout")
 
+    an = sub.add_parser("analyse", help="stability analysis (FEM, CalculiX) of a decomposition against solid skins")
+    an.add_argument("mesh", help="input mesh, 'chair' (the built-in chair of the paper's Table 2) or 'default', a .tess "
+                                 "file, or a folder written by 'tessera decompose'")
+    _add_tessellation_options(an)
+    _add_decompose_options(an)
+    an.add_argument("--fix-below", type=float, metavar="Z",
+                    help="hold the model where z <= Z, mm (default: 1 mm above its lowest point)")
+    an.add_argument("--load", type=float, default=10.0, help="the force, N (default 10)")
+    an.add_argument("--at", type=float, nargs=3, metavar=("X", "Y", "Z"),
+                    help="where the force acts, mm (default for 'chair': the middle of the seat)")
+    an.add_argument("--radius", type=float, default=10.0, help="radius of the loaded patch, mm (default 10)")
+    an.add_argument("--direction", type=float, nargs=3, default=[0.0, 0.0, -1.0], metavar=("X", "Y", "Z"),
+                    help="direction of the force (default 0 0 -1: down)")
+    an.add_argument("--material", default="pa12", help="material (default pa12: MJF PA12)")
+    an.add_argument("--compare-skins", metavar="T1,T2",
+                    help="solid skins to compare with, mm (default: the shell thickness and twice it; 'none')")
+    an.add_argument("--no-equal-volume-skin", action="store_true",
+                    help="leave out the skin whose volume is the decomposition's")
+    an.add_argument("--element-size", type=float, default=ELEMENT_SIZE,
+                    help=f"tetrahedra about this size, mm (default {ELEMENT_SIZE:g})")
+    an.add_argument("--preview", action="store_true",
+                    help=f"coarse tetrahedra ({PREVIEW_ELEMENT_SIZE:g} mm) for a quick look at a large model")
+    an.add_argument("-o", "--output", required=True, help="output folder")
+    an.add_argument("--json", action="store_true", help="print the report as JSON on stdout")
+    an.add_argument("--png", action="store_true", help="also render DIR/displacement.png (every configuration, one scale)")
+
+    paths = sub.add_parser("paths", help="nonplanar print paths over a surface, for single-shell printing")
+    paths_command.add_arguments(paths, lambda p: (_add_tessellation_options(p), _add_decompose_options(p)))
+
+    pt = sub.add_parser("partition", help="split a closed model into parts that print without support")
+    partition_command.add_arguments(pt)
+
     d = sub.add_parser("demo", help="run the pipeline on the built-in default model")
     d.add_argument("-o", "--output", default="tessera-demo", help="output folder (default ./tessera-demo)")
     d.add_argument("--cells", type=int, default=40)
@@ -149,15 +184,9 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _load(path: str, units: str = "mm", size: float | None = None, repair: str = "auto"):
-    from .mesh.intake import from_arrays, load_mesh, rescale
-    from .mesh.models import default_model
+    from .mesh.intake import open_model
 
-    if path == "default":
-        v, f = default_model()
-        mesh = from_arrays(v, f, source="default model")
-    else:
-        mesh = load_mesh(path, units=units, repair=repair)
-    return mesh if size is None else rescale(mesh, size)
+    return open_model(path, units, size, repair)
 
 
 def _write_outputs(tess, output: str, png: str | None) -> None:
@@ -350,6 +379,79 @@ def cmd_decompose(args) -> int:
     return 0
 
 
+def _parts_in_folder(folder: Path) -> list:
+    """The closed parts a 'tessera decompose' folder holds: skeleton*.stl and shells/*.stl."""
+    import trimesh
+
+    from .analysis.bodies import Body
+
+    files = sorted(folder.glob("skeleton*.stl")) + sorted((folder / "shells").glob("*.stl"))
+    if not files:
+        raise TesseraError(f"{folder}: holds no skeleton*.stl or shells/*.stl; give a folder written by "
+                           "'tessera decompose', or a mesh")
+    out = []
+    for f in files:
+        m = trimesh.load(f, process=True, force="mesh")
+        out.append(Body(f.stem, np.asarray(m.vertices, dtype=np.float64), np.asarray(m.faces, dtype=np.int64),
+                        "skeleton" if f.stem.startswith("skeleton") else "shell"))
+    return out
+
+
+def cmd_analyse(args) -> int:
+    from .analysis.loadcase import LoadCase
+    from .analysis.material import material_named
+    from .analysis.pictures import render_displacements
+    from .analysis.study import StudyOptions, bodies_of_parts, parse_thicknesses, run_study, study_report, write_report
+    from .mesh.models import CHAIR_SEAT_TOP
+    from .output.partfiles import write_decomposition
+
+    out = Path(args.output)
+    if out.exists() and not out.is_dir():
+        raise TesseraError(f"{out}: exists and is not a folder; give a folder for the results")
+    params = _decompose_params(args)
+    material = material_named(args.material)
+    at = args.at if args.at is not None else (0.0, 0.0, CHAIR_SEAT_TOP) if args.mesh == "chair" else None
+    if at is None:
+        raise TesseraError("--at X Y Z is needed: the point (mm) where the force acts, on the model's surface")
+    skins = parse_thicknesses(args.compare_skins) if args.compare_skins is not None else (params.shell, 2 * params.shell)
+    options = StudyOptions(skins, not args.no_equal_volume_skin,
+                           PREVIEW_ELEMENT_SIZE if args.preview else args.element_size, params.clearance)
+    LoadCase(0.0 if args.fix_below is None else args.fix_below, args.load, tuple(at), args.radius, tuple(args.direction))
+    say = (lambda message: None) if args.quiet else (lambda message: print(f"analyse: {message}", file=sys.stderr, flush=True))
+    source = Path(args.mesh)
+    if source.is_dir():
+        parts, surface = _parts_in_folder(source), None
+    else:
+        dec = _decompose_cli(args, params)
+        write_decomposition(dec, out / "parts", png=False)
+        parts = bodies_of_parts(dec.parts)
+        ctx = dec.tessellation.context
+        surface = (np.asarray(ctx.input_vertices), np.asarray(ctx.input_faces))
+    lowest = min(float(b.vertices[:, 2].min()) for b in parts)
+    case = LoadCase(lowest + 1.0 if args.fix_below is None else args.fix_below, args.load, tuple(at), args.radius,
+                    tuple(args.direction))
+    results = run_study(parts, surface, case, material, options, out, progress=say)
+    report = study_report(results, case, material, options)
+    if args.png:
+        report["picture"] = str(render_displacements(results, out / "displacement.png"))
+    write_report(report, out)
+    for r in results:
+        for line in r.left_out:
+            log.warning("%s", line)
+    if args.json:
+        print(json.dumps(report))
+    else:
+        for r in results:
+            print(f"{r.name}: volume {r.volume / 1000:.1f} cm^3, max displacement {r.max_displacement:.3f} mm, "
+                  f"max von Mises {r.max_von_mises:.1f} MPa ({r.nodes} nodes)")
+        print(f"tessera analyse: report in {out / 'report.json'}")
+    return 0
+
+
+def cmd_paths(args) -> int:
+    return paths_command.run(args, lambda a: _decompose_cli(a, _decompose_params(a)))
+
+
 def cmd_fabricate(args) -> int:
     from .output.fabfiles import write_fabrication
     from .fabrication.fabricate import FabricateParams, fabricate
@@ -449,7 +551,7 @@ def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                         format="tessera: %(message)s", stream=sys.stderr)
     commands = {"tessellate": cmd_tessellate, "edit": cmd_edit, "decompose": cmd_decompose,
-                "fabricate": cmd_fabricate, "demo": cmd_demo,
+                "fabricate": cmd_fabricate, "analyse": cmd_analyse, "paths": cmd_paths, "partition": partition_command.run, "demo": cmd_demo,
                 "info": cmd_info, "devices": cmd_devices}
     return run_reporting_errors("tessera", lambda: commands[args.command](args))
 

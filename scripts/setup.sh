@@ -1,12 +1,12 @@
 #!/bin/sh
 # Install what Tessera needs on Debian 12/13 (run as root), idempotently:
-#   apt: FreeCAD's Python modules and freecadcmd, pocl (CPU OpenCL), Xvfb, python3-venv
+#   apt: FreeCAD's Python modules and freecadcmd, CalculiX (ccx, for tessera analyse), pocl (CPU OpenCL), Xvfb, python3-venv
 #   a venv at .venv built from the system Python that FreeCAD was built for, with Tessera in it.
 # A second run checks and skips in seconds.
 set -eu
 cd "$(dirname "$0")/.."
 
-APT_PACKAGES="freecad-python3 pocl-opencl-icd ocl-icd-libopencl1 xvfb xauth python3-venv python3-pip"
+APT_PACKAGES="freecad-python3 calculix-ccx pocl-opencl-icd ocl-icd-libopencl1 xvfb xauth python3-venv python3-pip"
 missing=""
 for p in $APT_PACKAGES; do
     dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing="$missing $p"

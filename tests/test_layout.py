@@ -10,7 +10,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 
 #: core's subpackages in data-flow order; SHARED may be imported from anywhere in core.
-STAGES = ("mesh", "fields", "tessellation", "editing", "decomposition", "fabrication", "output", "cli")
+STAGES = ("mesh", "curve_skeleton", "fields", "tessellation", "editing", "decomposition", "fabrication", "output",
+          "analysis", "partition", "paths", "cli")
 SHARED = ("errors", "atomic", "opencl", "geometry", "__init__")
 
 

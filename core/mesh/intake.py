@@ -223,6 +223,21 @@ def load_mesh(
     return _build(vertices, faces, source, scale, max_vertices, tuple(notes), repair)
 
 
+def open_model(name: str, units: str = "mm", size: float | None = None, repair: str = "auto") -> "SurfaceMesh":
+    """A built-in model by name ('default': the vase, 'chair': the stability analysis' chair; see
+    ``core.mesh.models.BUILT_IN_MODELS``) or a mesh file read by ``load_mesh``; scaled so that its
+    largest extent is ``size`` mm when given."""
+    from core.mesh.models import BUILT_IN_MODELS
+
+    if name in BUILT_IN_MODELS:
+        label, make = BUILT_IN_MODELS[name]
+        v, f = make()
+        mesh = from_arrays(v, f, source=f"built-in model {label}")
+    else:
+        mesh = load_mesh(name, units=units, repair=repair)
+    return mesh if size is None else rescale(mesh, size)
+
+
 def from_arrays(
     vertices: Any,
     faces: Any,

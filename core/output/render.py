@@ -205,7 +205,7 @@ def _grid(n: int) -> tuple[int, int]:
     return cols, max(1, math.ceil(n / cols))
 
 
-def _font(pixels: int) -> ImageFont.ImageFont | ImageFont.FreeTypeFont:
+def text_font(pixels: int) -> ImageFont.ImageFont | ImageFont.FreeTypeFont:
     """Pillow's built-in font at about ``pixels`` high (bitmap fallback without FreeType)."""
     try:
         return ImageFont.load_default(size=pixels)
@@ -247,7 +247,7 @@ def render_views(
     width, height = cols * size, band + rows * size
     sheet = Image.new("RGB", (width, height), (255, 255, 255))
     draw = ImageDraw.Draw(sheet)
-    caption_font = _font(max(10, size // 28))
+    caption_font = text_font(max(10, size // 28))
     for k, view in enumerate(views):
         tile = render_to_array(
             vertices, faces, vertex_colors, view, size,
@@ -264,17 +264,17 @@ def render_views(
         if r or band:
             draw.line([(0, band + r * size), (width, band + r * size)], fill=RULE_COLOR, width=1)
     if title:
-        font = _font(max(12, int(band * 0.55)))
+        font = text_font(max(12, int(band * 0.55)))
         left, top, right, bottom = draw.textbbox((0, 0), title, font=font)
         draw.text(
             ((width - (right - left)) / 2 - left, (band - (bottom - top)) / 2 - top),
             title, fill=TITLE_COLOR, font=font,
         )
-    _save_atomic(sheet, path)
+    save_png(sheet, path)
     return path
 
 
-def _save_atomic(image: Image.Image, path: pathlib.Path) -> None:
+def save_png(image: Image.Image, path: pathlib.Path) -> None:
     """Write ``image`` as PNG to ``path`` via a temporary file in the same folder."""
     with atomic_write(path, "wb") as handle:
         os.fchmod(handle.fileno(), 0o644)  # mkstemp creates 0600
