@@ -1,6 +1,7 @@
 """Benchmark of ``tessera partition`` over the shared models (on demand, not part of the tests).
 
     .venv/bin/python bench/bench_partition.py [--models DIR ...] [--size MM] [--runs N] [--no-greedy]
+                                              [--build-volume X Y Z]
                                               [--out /tmp/bench_partition.json]
 
 Per model: parts, seam length, share of parts with zero support area (tolerance 1% of the part's
@@ -17,6 +18,8 @@ import json
 import sys
 import time
 from pathlib import Path
+
+import trimesh  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
@@ -38,7 +41,7 @@ def _first(history: list[int]) -> int | None:
     return next(i + 1 for i, h in enumerate(history) if h == best)
 
 
-def bench_model(path: str, size: float, runs: int, with_greedy: bool) -> dict:
+def bench_model(path: str, size: float, runs: int, with_greedy: bool, build_volume=None) -> dict:
     row: dict = {"model": Path(path).stem}
     try:
         mesh = load_mesh(path)
@@ -49,7 +52,7 @@ def bench_model(path: str, size: float, runs: int, with_greedy: bool) -> dict:
     row["faces"] = int(len(mesh.faces))
     t = time.perf_counter()
     try:
-        P = partition(mesh.vertices, mesh.faces, PartitionParams(runs=runs, compare=True))
+        P = partition(mesh.vertices, mesh.faces, PartitionParams(runs=runs, compare=True, build_volume=build_volume))
     except TesseraError as e:
         row["failed"] = str(e)
         return row
@@ -60,6 +63,8 @@ def bench_model(path: str, size: float, runs: int, with_greedy: bool) -> dict:
     dec = P.decomposition
     row.update({
         "parts": len(P.parts), "seam_mm": round(P.seam_length, 1),
+        "closed_parts": int(sum(trimesh.Trimesh(p.vertices, p.faces, process=False).is_volume for p in P.parts)),
+        "fitting_parts": int(sum(p.placement is None or p.placement.fits for p in P.parts)),
         "support_free_parts": int(sum(free)), "support_free_share": round(sum(free) / len(P.parts), 3),
         "support_area_mm2": round(sum(p.support_area for p in P.parts), 1),
         "single_support_mm2": round(P.single_support_area, 1),
@@ -85,6 +90,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--size", type=float, default=150.0, help="each model scaled to this largest extent (mm)")
     ap.add_argument("--runs", type=int, default=200)
     ap.add_argument("--no-greedy", action="store_true")
+    ap.add_argument("--build-volume", type=float, nargs=3, metavar=("X", "Y", "Z"), help="printer build volume, mm")
     ap.add_argument("--out", default="/tmp/bench_partition.json")
     a = ap.parse_args(argv)
     files = []
@@ -92,7 +98,7 @@ def main(argv: list[str] | None = None) -> int:
         files += [m] if m.endswith(".obj") else sorted(glob.glob(str(Path(m) / "*.obj")))
     rows = []
     for f in files:
-        row = bench_model(f, a.size, a.runs, not a.no_greedy)
+        row = bench_model(f, a.size, a.runs, not a.no_greedy, tuple(a.build_volume) if a.build_volume else None)
         rows.append(row)
         print(json.dumps(row), flush=True)
         Path(a.out).write_text(json.dumps({"size_mm": a.size, "runs": a.runs, "rows": rows}, indent=1))
@@ -109,7 +115,9 @@ def main(argv: list[str] | None = None) -> int:
     if ok:
         parts = sum(r["parts"] for r in ok)
         free = sum(r["support_free_parts"] for r in ok)
-        print(f"support-free parts: {free}/{parts} = {free / parts:.1%}")
+        print(f"support-free parts: {free}/{parts} = {free / parts:.1%}; closed: {sum(r['closed_parts'] for r in ok)}, "
+              f"fitting the build volume: {sum(r['fitting_parts'] for r in ok)}; largest volume difference "
+              f"{max(abs(r['volume_difference']) for r in ok):.2e}")
         g = [r for r in ok if "greedy_parts" in r]
         if g:
             fewer = sum(r["parts"] < r["greedy_parts"] for r in g)

@@ -518,3 +518,70 @@ def adjust_cut(fab_obj, cells, offset: float = 0.0, tilt: float = 0.0, enabled: 
     lines = [x for x in fab_obj.CutAdjustments if x.strip() and parse_adjustment(x)["cells"] != key]
     fab_obj.CutAdjustments = lines + [line]
     fab_obj.Document.recompute()
+
+
+# --------------------------------------------------------------------------- analysis (FEM)
+
+
+def make_analysis(decomposition_obj, fix_below=None, load: float = 10.0, at=None, radius: float = 10.0,
+                  direction=(0.0, 0.0, -1.0), element_size: float = 2.5, skin=None, workdir=None,
+                  name: str = "Analysis"):
+    """Solve a Decomposition's parts (shells bonded to the skeleton) or, with ``skin`` (mm), a
+    solid skin of its model, and add a standard FreeCAD FEM Analysis around the result: solver
+    (``WorkingDir`` = ``workdir``, default a new temporary folder, holding Tessera's
+    ``analysis.inp``/``.frd``), PA12 material, the C3D10 FEM mesh, fixed and force constraints on
+    Part solids of the meshed bodies, and the results (``Tessera_Results``). Solved now, not on
+    recompute.
+
+    fix_below : mm, every node at z <= it is held (None: 1 mm above the lowest point);
+    load : N; at : (x, y, z) mm on the surface (None: the highest point); radius : mm of the
+    loaded patch; direction : of the force; element_size : mm of the tetrahedra.
+
+    Returns the ``Fem::FemAnalysis``; its ``Status``, ``Report`` (JSON: the result, what FreeCAD's
+    own re-run reproduces), ``MaxDisplacement`` (mm), ``MaxVonMises`` (MPa) say what came out.
+    Raises ``core.errors.ParameterError`` / ``TesseraError`` (one line also in the Report view);
+    then nothing is added.
+    """
+    from freecad_workbench.features import analysis as _analysis
+    from freecad_workbench.features.base import one_line
+
+    if not is_decomposition(decomposition_obj):
+        raise _parameter_error(f"{getattr(decomposition_obj, 'Label', repr(decomposition_obj))} is not a "
+                               "Tessera decomposition")
+    try:
+        direction = tuple(float(c) for c in direction)
+        at = None if at is None else tuple(float(c) for c in at)
+    except (TypeError, ValueError):
+        raise _parameter_error("at and direction must be three numbers each") from None
+    try:
+        return _checked(lambda: _analysis.make(decomposition_obj, fix_below, load, at, radius, direction,
+                                               element_size, skin, workdir, name))
+    except Exception as exc:
+        from core.errors import TesseraError
+
+        if isinstance(exc, TesseraError):
+            FreeCAD.Console.PrintError(f"Tessera: analysing {decomposition_obj.Label} failed: "
+                                       f"{one_line(str(exc))}\n")
+        raise
+
+
+def solve_with_freecad(analysis_obj, folder=None):
+    """Re-solve an analysis with FreeCAD's own CalculiX tools (``femtools.ccxtools``): FreeCAD
+    writes the deck from the document's objects into ``folder`` (default
+    ``<WorkingDir>/freecad``); returns its new ``Fem::FemResultObject``. Reproduces a single
+    body (a skin); not the decomposition's bonded shells (see the analysis' Report)."""
+    from freecad_workbench.features import analysis as _analysis
+
+    if getattr(analysis_obj, "TypeId", "") != "Fem::FemAnalysis":
+        raise _parameter_error(f"{getattr(analysis_obj, 'Label', repr(analysis_obj))} is not an FEM analysis")
+    return _analysis.solve_with_freecad(analysis_obj, folder)
+
+
+def is_analysis(obj) -> bool:
+    """True for an FEM analysis made by :func:`make_analysis`."""
+    from freecad_workbench.features.analysis import is_analysis as _is
+
+    return _is(obj)
+
+
+__all__ += ["make_analysis", "solve_with_freecad", "is_analysis"]

@@ -30,6 +30,7 @@ from core.errors import ParameterError
 
 #: modules whose import registers filters, in listing order
 FILTER_MODULES = ("meshlab_filters.filters", "meshlab_filters.decompose", "meshlab_filters.fabricate",
+                  "meshlab_filters.partition", "meshlab_filters.paths", "meshlab_filters.analyse",
                   "meshlab_filters.project")
 
 _NO_DEFAULT = inspect.Parameter.empty
@@ -53,8 +54,9 @@ class FilterParameterError(ParameterError):
 class Param:
     """One filter parameter.
 
-    kind : 'int', 'float', 'str', 'bool', 'path', 'ops' (a list of edit objects) or 'cells'
-        (a list of cell ids); optional : None is allowed; min/max : inclusive bounds (numbers);
+    kind : 'int', 'float', 'str', 'bool', 'path', 'ops' (a list of edit objects), 'cells'
+        (a list of cell ids) or 'vec3' (three finite numbers, e.g. a point in mm); optional : None
+        is allowed; min/max : inclusive bounds (numbers);
     choices : allowed strings; suffix : required file suffix (paths); default : filled in from
     the function's signature.
     """
@@ -72,7 +74,7 @@ class Param:
     @property
     def type_name(self) -> str:
         base = {"int": "int", "float": "float", "str": "str", "bool": "bool", "path": "str (path)",
-                "ops": "list[dict]", "cells": "list[int]"}[self.kind]
+                "ops": "list[dict]", "cells": "list[int]", "vec3": "tuple[float, float, float]"}[self.kind]
         return f"{base} | None" if self.optional else base
 
     def allowed(self) -> str:
@@ -95,6 +97,8 @@ class Param:
             text = "a file path" + (f" ending in {self.suffix}" if self.suffix else "")
         elif self.kind == "ops":
             text = 'a list of edits like {"op": "insert", "vertex": 12} (see core.editing.editor.OPS)'
+        elif self.kind == "vec3":
+            text = "three finite numbers [x, y, z]"
         else:
             text = "a non-empty list of cell ids"
         return text + (" or None" if self.optional else "")
@@ -147,7 +151,17 @@ class Param:
             if not value or any(isinstance(c, bool) or not isinstance(c, (int, np.integer)) for c in value):
                 self._fail(filter_name, value)
             value = [int(c) for c in value]
+        elif kind == "vec3":
+            value = self._vec3(filter_name, value)
         return value
+
+    def _vec3(self, filter_name: str, value: Any) -> tuple[float, float, float]:
+        if isinstance(value, (str, bytes, dict)) or not hasattr(value, "__len__") or len(value) != 3:
+            self._fail(filter_name, value)
+        if any(isinstance(c, (bool, np.bool_)) or not isinstance(c, (int, float, np.integer, np.floating))
+               or not math.isfinite(float(c)) for c in value):
+            self._fail(filter_name, value)
+        return tuple(float(c) for c in value)
 
     def _bounds(self, filter_name: str, value: float) -> None:
         if (self.min is not None and value < self.min) or (self.max is not None and value > self.max):

@@ -341,7 +341,8 @@ def test_freecad_in_the_process_is_refused_clearly(monkeypatch):
 
 # ------------------------------------------------------------------------------------ listing
 def test_list_prints_every_filter_with_its_parameters(capsys):
-    assert set(tf.FILTERS) == {"tessellate", "edit", "relax", "decompose", "fabricate", "export_project"}
+    assert set(tf.FILTERS) == {"tessellate", "edit", "relax", "decompose", "fabricate", "partition", "paths", "analyse",
+                               "export_project"}
     capsys.readouterr()
     assert filters_main(["--list"]) == 0
     out = capsys.readouterr().out

@@ -175,6 +175,22 @@ def test_larger_than_build_volume(tmp_path):
         assert np.all(np.ptp(m.vertices, axis=0) <= 100 + 1e-3)
 
 
+def test_wider_than_build_volume_is_cut_across_its_width(tmp_path):
+    """A slab lying flat, wider than the printer but not taller: the fit cuts are vertical (across
+    its length), every part fits; a build volume far too small is refused quickly, not looped on."""
+    box = trimesh.creation.box(extents=(250.0, 40.0, 10.0))
+    v, f = np.asarray(box.vertices) + [125.0, 20.0, 5.0], np.asarray(box.faces)
+    path = str(_write_obj(tmp_path / "slab.obj", v, f))
+    rep = _run([path, "-o", str(tmp_path / "out"), "--runs", "20", "--build-volume", "100", "100", "100"])
+    assert rep["totals"]["parts"] >= 3
+    assert all(p["fits_build_volume"] for p in rep["parts"])
+    fit = [c for c in rep["cuts"] if c["kind"] == "build_volume"]
+    assert fit and all(abs(c["normal"][2]) < 1e-6 for c in fit)
+    _check_parts(rep, 45.0, 250.0 * 40.0 * 10.0)
+    with pytest.raises(TesseraError, match="too small for this model"):
+        _run([path, "-o", str(tmp_path / "tiny"), "--runs", "5", "--build-volume", "2", "2", "2"])
+
+
 @pytest.mark.parametrize("args, words", [
     (["--overhang", "0"], "overhang"), (["--overhang", "95"], "overhang"), (["--runs", "0"], "runs"),
     (["--build-volume", "100", "-5", "100"], "build-volume"), (["--connector", "glue"], "connector"),

@@ -19,7 +19,7 @@ from .calculix import solve, von_mises
 from .contacts import shell_ties
 from .loadcase import LoadCase, apply
 from .material import Material
-from .tetmesh import TetMesh, keep_bodies, tet_mesh
+from .tetmesh import TetMesh, joined, keep_bodies, mesh_body
 
 #: Element size (mm) by default and for a quick preview.
 ELEMENT_SIZE = 2.5
@@ -101,10 +101,11 @@ def analyse_bodies(name: str, kind: str, bodies: Sequence[Body], case: LoadCase,
     seconds: dict[str, float] = {}
     case.check_against(np.concatenate([b.vertices[b.faces] for b in bodies]))
     start = time.perf_counter()
-    say(f"{name}: readying {len(bodies)} part(s) for meshing")
-    ready = [ready_for_meshing(b, element_size, resize=b.role != "skin") for b in bodies]  # skins: see run_study
-    say(f"{name}: meshing with second-order tetrahedra")
-    mesh = tet_mesh(ready, threads)
+    say(f"{name}: meshing {len(bodies)} part(s) with second-order tetrahedra")
+    done = [ready_for_meshing(b, element_size, resize=b.role != "skin",   # skins: see run_study
+                              mesher=lambda body: mesh_body(body, threads)) for b in bodies]
+    ready = [b for b, _ in done]
+    mesh = joined([b.name for b in ready], [m for _, m in done])
     seconds["mesh"] = time.perf_counter() - start
     roles = [b.role for b in ready]
     tolerance = clearance + BOND_MARGIN

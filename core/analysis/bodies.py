@@ -3,12 +3,18 @@ at the element size asked for (coarsened where finer, mended where its triangles
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import TypeVar
 
 import numpy as np
 
 from ..errors import MeshError
 from ..geometry.solids import boundary_edges
+
+T = TypeVar("T")
+#: A part that cannot be coarsened is meshed on its own triangles only up to this many of them.
+AS_IT_IS_FACES = 40_000
 
 
 @dataclass(frozen=True)
@@ -104,17 +110,13 @@ def at_element_size(vertices: np.ndarray, faces: np.ndarray, element_size: float
     return v, f, None
 
 
-def ready_for_meshing(body: Body, element_size: float, resize: bool = True) -> Body:
-    """The body with its surface brought to about ``element_size`` mm triangles (``at_element_size``;
-    not with ``resize`` False) and triangles that cross each other removed and the holes refilled
-    (MeshFix); each change is listed in ``changes``. MeshError where the result is not closed or
-    its volume moved by more than 2%."""
-    check_closed(body.name, body.faces)
-    before = body.volume
-    changes = list(body.changes)
+def _readied(body: Body, size: float | None) -> Body | None:
+    """The body at triangles of about ``size`` mm (None: as it is), mended; None where the result
+    is open or its volume moved by more than 2% (a thin part's sheets crossed)."""
     v, f = np.asarray(body.vertices, dtype=np.float64), np.asarray(body.faces, dtype=np.int64)
-    if resize:
-        v, f, change = at_element_size(v, f, element_size)
+    changes = list(body.changes)
+    if size is not None:
+        v, f, change = at_element_size(v, f, size)
         if change:
             changes.append(change)
     n_before = len(f)
@@ -122,8 +124,37 @@ def ready_for_meshing(body: Body, element_size: float, resize: bool = True) -> B
     if len(f) != n_before:
         changes.append(f"crossing triangles removed and refilled ({n_before} -> {len(f)} triangles)")
     out = Body(body.name, v, f, body.role, changes)
-    if len(boundary_edges(f)) or not abs(out.volume - before) <= 0.02 * abs(before):
-        raise MeshError(f"{body.name} could not be readied for meshing (volume {before:.0f} mm^3 became "
-                        f"{out.volume:.0f} mm^3): its surface crosses itself too much; try a smaller "
-                        "--element-size or check the part in MeshLab")
+    if len(boundary_edges(f)) or not abs(out.volume - body.volume) <= 0.02 * abs(body.volume):
+        return None
     return out
+
+
+def ready_for_meshing(body: Body, element_size: float, resize: bool = True,
+                      mesher: Callable[[Body], T] | None = None) -> tuple[Body, T | None]:
+    """The body with its surface brought to about ``element_size`` mm triangles (``at_element_size``;
+    not with ``resize`` False) and triangles that cross each other removed and the holes refilled
+    (MeshFix), and what ``mesher`` (if given) made of it. Where coarsening a thin part lets its
+    sheets cross or ``mesher`` raises MeshError, half and a quarter of the size are tried, then
+    the part as it is (where it has at most AS_IT_IS_FACES triangles);
+    each change is listed in the body's ``changes``. MeshError where nothing works."""
+    check_closed(body.name, body.faces)
+    sizes = [element_size, element_size / 2, element_size / 4] if resize else [None]
+    if resize and len(body.faces) <= AS_IT_IS_FACES:
+        sizes.append(None)
+    problem = "mending its crossing triangles moves its volume by more than 2% or leaves it open"
+    for size in sizes:
+        out = _readied(body, size)
+        if out is None:
+            continue
+        try:
+            made = mesher(out) if mesher is not None else None
+        except MeshError as exc:
+            problem = str(exc)
+            continue
+        if size != sizes[0]:
+            kept = "its own triangles" if size is None else f"{size:g} mm triangles"
+            out = Body(out.name, out.vertices, out.faces, out.role,
+                       out.changes + [f"kept at {kept}: at {element_size:g} mm it could not be meshed"])
+        return out, made
+    raise MeshError(f"{body.name} could not be readied for meshing at any size: {problem}; check the part in "
+                    "MeshLab (Select Self Intersecting Faces)")

@@ -3,7 +3,8 @@
 The deck uses C3D10 elements, one isotropic material, fixed nodes, nodal forces and, where
 bodies are bonded, ``*TIE`` constraints (slave nodes tied to master element faces within a
 position tolerance, without moving them). Results are read from the ``.dat`` file
-(``*NODE PRINT`` of U, ``*EL PRINT`` of S at the integration points). Units: mm, N, MPa.
+(``*NODE PRINT`` of U, ``*EL PRINT`` of S at the integration points); the ``.frd`` file gets the
+same (``*NODE FILE``, ``*EL FILE``: FreeCAD FEM and cgx read it). Units: mm, N, MPa.
 """
 
 from __future__ import annotations
@@ -87,7 +88,8 @@ def write_deck(path: Path, mesh: TetMesh, material: Material, fixed: np.ndarray,
               "*STEP", f"*STATIC, SOLVER={solver}", "*BOUNDARY", "FIXED, 1, 3", "*CLOAD"]
     loaded = np.flatnonzero(np.abs(forces).sum(axis=1) > 0)
     lines += [f"{n + 1}, {d + 1}, {forces[n, d]:.9g}" for n in loaded for d in range(3) if forces[n, d] != 0.0]
-    lines += ["*NODE PRINT, NSET=NALL", "U", "*EL PRINT, ELSET=EALL", "S", "*END STEP", ""]
+    lines += ["*NODE PRINT, NSET=NALL", "U", "*EL PRINT, ELSET=EALL", "S",
+              "*NODE FILE", "U", "*EL FILE", "S", "*END STEP", ""]   # .frd: for FreeCAD FEM and cgx
     path.write_text("\n".join(lines))
     return path
 

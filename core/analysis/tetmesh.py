@@ -106,20 +106,28 @@ def _mesh_one(body: Body, threads: int) -> tuple[np.ndarray, np.ndarray]:
     return nodes, elements
 
 
+def mesh_body(body: Body, threads: int = 2) -> tuple[np.ndarray, np.ndarray]:
+    """One body's second-order tetrahedra: nodes (n, 3) mm (only those used) and elements (m, 10)
+    in C3D10 order. MeshError where gmsh cannot fill it."""
+    n, e = _mesh_one(body, threads)
+    used = np.unique(e)                      # gmsh keeps the surface's nodes even where unused
+    remap = np.full(len(n), -1, dtype=np.int64)
+    remap[used] = np.arange(len(used))
+    return n[used], remap[e]
+
+
+def joined(names: Sequence[str], meshes: Sequence[tuple[np.ndarray, np.ndarray]]) -> TetMesh:
+    """One TetMesh of several bodies' (nodes, elements), nodes not shared."""
+    offsets = np.cumsum([0] + [len(n) for n, _ in meshes])
+    return TetMesh(np.concatenate([n for n, _ in meshes]),
+                   np.concatenate([e + o for (_, e), o in zip(meshes, offsets)]),
+                   np.concatenate([np.full(len(e), k, dtype=np.int64) for k, (_, e) in enumerate(meshes)]),
+                   list(names))
+
+
 def tet_mesh(bodies: Sequence[Body], threads: int = 2) -> TetMesh:
     """One second-order tetrahedral mesh of ``bodies`` (each meshed on its own, nodes not shared)."""
-    nodes, elements, owner = [], [], []
-    offset = 0
-    for k, body in enumerate(bodies):
-        n, e = _mesh_one(body, threads)
-        used = np.unique(e)                      # gmsh keeps the surface's nodes even where unused
-        remap = np.full(len(n), -1, dtype=np.int64)
-        remap[used] = np.arange(len(used))
-        nodes.append(n[used])
-        elements.append(remap[e] + offset)
-        owner.append(np.full(len(e), k, dtype=np.int64))
-        offset += len(used)
-    return TetMesh(np.concatenate(nodes), np.concatenate(elements), np.concatenate(owner), [b.name for b in bodies])
+    return joined([b.name for b in bodies], [mesh_body(b, threads) for b in bodies])
 
 
 def keep_bodies(mesh: TetMesh, keep: np.ndarray) -> TetMesh:

@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..curve_skeleton import CurveSkeleton, curve_skeleton
+from ..errors import ParameterError
 from ..mesh.operators import edges_unique, face_areas
 from .cuts import Cut, CutSearch
 from .overhang import best_direction, overhang_areas, sphere_directions
@@ -264,6 +265,7 @@ def _finish(work: Workshop, base_of: dict, cuts: list[Cut], vsub: np.ndarray, de
     queue = list(work.pieces.keys())
     done: dict[int, tuple] = {}
     splits_left = 8
+    fit_splits_left = FIT_SPLITS
     while queue:
         pid = queue.pop(0)
         piece = work.pieces[pid]
@@ -294,17 +296,24 @@ def _finish(work: Workshop, base_of: dict, cuts: list[Cut], vsub: np.ndarray, de
                 queue.extend(i for i in new_ids if i not in queue)
                 continue
         if params.build_volume is not None and not fits(v, d, params.build_volume):
-            h = v @ d
+            if fit_splits_left == 0:
+                raise ParameterError(
+                    f"the build volume {' x '.join(f'{x:g}' for x in params.build_volume)} mm is too small for this "
+                    f"model: after {FIT_SPLITS} cuts to fit it, parts still do not fit; give a larger --build-volume "
+                    "or a smaller --size")
+            n = _fit_cut_normal(v, d, params.build_volume)
+            h = v @ n
             mid = float(0.5 * (h.min() + h.max()))
-            upper = piece.vertices[work.V[piece.vertices] @ d > mid]
-            r = work.cut(pid, d, mid, upper)
+            upper = piece.vertices[work.V[piece.vertices] @ n > mid]
+            r = work.cut(pid, n, mid, upper)
             if r is not None:
+                fit_splits_left -= 1
                 cid, rest = r
                 for q in [cid, *rest]:
-                    base_of[q] = d               # both halves keep the direction; the upper stands on the cut
+                    base_of[q] = d               # both halves keep the direction; across it the upper stands on the cut
                 c0 = v.mean(axis=0)
-                point = c0 + (mid - c0 @ d) * d
-                cuts.append(Cut(point, d, section_after_cut(work, cid, d, mid), rest[0], cid, "build_volume"))
+                point = c0 + (mid - c0 @ n) * n
+                cuts.append(Cut(point, n, section_after_cut(work, cid, n, mid), rest[0], cid, "build_volume"))
                 queue.extend(q for q in [cid, *rest] if q not in queue)
                 continue
         done[pid] = (d, a, area, v, f, sub, note)
@@ -319,6 +328,23 @@ def _finish(work: Workshop, base_of: dict, cuts: list[Cut], vsub: np.ndarray, de
         out.append(PartResult(renum[pid], v, f, d, a, area, float(work.pieces[pid].volume), sub, None, note,
                               seam_length(work.pieces[pid], work.surface_id)))
     return out
+
+
+#: Most cuts made to fit the build volume before the model is refused as too large for it.
+FIT_SPLITS = 64
+
+
+def _fit_cut_normal(vertices: np.ndarray, direction: np.ndarray, build_volume) -> np.ndarray:
+    """The normal of the plane that halves a part printed along ``direction`` where it is most too
+    large for the build volume: across the print direction where it is too tall, else across its
+    longest horizontal extent (a vertical cut face needs no support)."""
+    if np.ptp(vertices @ direction) > build_volume[2]:
+        return direction
+    flat = vertices - np.outer(vertices @ direction, direction)
+    flat = flat - flat.mean(axis=0)
+    _, _, vt = np.linalg.svd(flat, full_matrices=False)
+    n = vt[0] - (vt[0] @ direction) * direction
+    return n / np.linalg.norm(n)
 
 
 #: Most pairs of parts tried for merging back, and the directions tried for a union (besides

@@ -242,6 +242,40 @@ class FabricateCommand:
             _report_failure("Fabricate", exc)
 
 
+class AnalyseCommand:
+    """Solve the selected Decomposition (FEM, CalculiX) and add a standard FEM Analysis."""
+
+    def GetResources(self) -> Dict[str, str]:
+        return {
+            "Pixmap": _icon("Tessera_Analyse"),
+            "MenuText": "Analyse (FEM)",
+            "ToolTip": "Solve the selected Decomposition's parts (shells bonded to the skeleton) under 10 N "
+                       "on its top, held 1 mm above its base, and add a FEM Analysis (mesh, PA12, "
+                       "constraints, CalculiX solver, results) to inspect and re-run with the FEM workbench",
+        }
+
+    def IsActive(self) -> bool:
+        try:
+            from freecad_workbench import api
+
+            return FreeCAD.ActiveDocument is not None and bool(_selected(api.is_decomposition))
+        except Exception:
+            return False
+
+    def Activated(self) -> None:
+        try:
+            from freecad_workbench import api
+
+            found = _selected(api.is_decomposition)
+            if not found:
+                FreeCAD.Console.PrintError("Tessera: select a Decomposition to analyse\n")
+                return
+            dec = found[0]
+            _recompute_in_transaction(dec.Document, "Tessera Analyse", lambda: api.make_analysis(dec))
+        except Exception as exc:
+            _report_failure("Analyse", exc)
+
+
 class MoveCutCommand:
     """Drag the selected cut plane along its arm (the Move cut plane task panel)."""
 
@@ -324,16 +358,17 @@ COMMANDS: Dict[str, type] = {
     "Tessera_Fabricate": FabricateCommand,
     "Tessera_ExportParts": ExportPartsCommand,
     "Tessera_MoveCut": MoveCutCommand,
+    "Tessera_Analyse": AnalyseCommand,
     "Tessera_About": AboutCommand,
 }
 
 #: Commands shown in the workbench toolbar and menu, in order (``"Separator"`` allowed).
 TOOLBAR: List[str] = ["Tessera_Tessellate", "Tessera_Edit", "Tessera_Decompose",
                       "Tessera_Fabricate", "Tessera_MoveCut", "Tessera_ExportParts", "Separator",
-                      "Tessera_About"]
+                      "Tessera_Analyse", "Separator", "Tessera_About"]
 MENU: List[str] = ["Tessera_Tessellate", "Tessera_Edit", "Tessera_Decompose",
                    "Tessera_Fabricate", "Tessera_MoveCut", "Tessera_ExportParts", "Separator",
-                   "Tessera_About"]
+                   "Tessera_Analyse", "Separator", "Tessera_About"]
 
 
 def register() -> List[str]:
