@@ -117,7 +117,7 @@ def main(argv: list[str] | None = None) -> int:
     t.add_argument("--element-size", type=float, default=2.5)
     t.add_argument("--out", default="/tmp/bench_fem")
     c = sub.add_parser("corpus")
-    c.add_argument("--models", nargs="*", default=["/work/shared/models/corpus"])
+    c.add_argument("--models", nargs="*", default=["/work/shared/models", "/work/shared/models/corpus"])
     c.add_argument("--size", type=float, default=150.0)
     c.add_argument("--cells", type=int, default=20)
     c.add_argument("--out", default="/tmp/bench_fem_corpus")

@@ -480,16 +480,18 @@ def remove(obj) -> List[str]:
     from freecad_workbench.features.stages import is_stage
 
     def tessera(o) -> bool:
-        return is_tessellation(o) or is_decomposition(o) or is_fabrication(o) or is_stage(o)
+        return (is_tessellation(o) or is_decomposition(o) or is_fabrication(o) or is_stage(o) or is_paths(o)
+                or is_partition(o))
 
     if not tessera(obj):
         raise _parameter_error(f"{getattr(obj, 'Label', repr(obj))} is not a Tessera feature")
     removed: List[str] = []
     for user in list(obj.InList):
-        linked = [getattr(user, p, None) for p in ("Tessellation", "Decomposition", "Cuts", "Connectors", "Labels")]
+        linked = [getattr(user, p, None) for p in ("Tessellation", "Decomposition", "Cuts", "Connectors", "Labels",
+                                                   "Source")]
         if user.Name != obj.Name and tessera(user) and obj in linked:
             removed += remove(user)
-    source = getattr(obj, "Source", None) if is_tessellation(obj) else None
+    source = getattr(obj, "Source", None) if is_tessellation(obj) or is_partition(obj) else None
     removed.append(obj.Label)
     remove_tree(obj)
     if source is not None:
@@ -585,3 +587,174 @@ def is_analysis(obj) -> bool:
 
 
 __all__ += ["make_analysis", "solve_with_freecad", "is_analysis"]
+
+
+# --------------------------------------------------------------------------- paths (nonplanar print paths)
+
+
+def _target_shapes(targets) -> list:
+    """Part shapes of targets given as a list: each an [x, y, z] point or a list of them (a
+    polyline), mm. Raises ParameterError."""
+    import numpy as np
+    import Part
+
+    form = "a list of targets, each an [x, y, z] point or a list of such points (a polyline), in mm"
+    if not isinstance(targets, (list, tuple)) or not targets:
+        raise _parameter_error(f"targets must be None, a targets file or {form}; got {targets!r}")
+    shapes = []
+    for i, item in enumerate(targets):
+        try:
+            pts = np.asarray(item, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise _parameter_error(f"targets[{i}] is not a point or a list of points; give {form}") from None
+        pts = pts[None] if pts.ndim == 1 else pts
+        if pts.ndim != 2 or pts.shape[1] != 3 or not len(pts) or not np.isfinite(pts).all():
+            raise _parameter_error(f"targets[{i}] must be [x, y, z] numbers (mm) or a list of them; give {form}")
+        vectors = [FreeCAD.Vector(*p) for p in pts.tolist()]
+        shapes.append(Part.Vertex(vectors[0]) if len(vectors) == 1 else Part.makePolygon(vectors))
+    return shapes
+
+
+def make_paths(source, surface: str = "input", base: str = "auto", layer_height: float = 1.4,
+               min_height: float = 0.6, max_height: float = 2.0, union: str = "min", radius=None,
+               partition_saddles: bool = False, targets=None, name: str = "Paths"):
+    """Add nonplanar print paths over a mesh object or a Decomposition (not yet computed: call
+    ``doc.recompute()``), as ``tessera paths`` makes them.
+
+    source : a mesh object (``Mesh::Feature``) or a Tessera Decomposition (linked: a change
+        recomputes the paths)
+    surface : ``input`` (the mesh, or the decomposed surface), ``shells`` (each shell's outer
+        face) or ``skeleton-top`` (the skeleton's band); the last two need a Decomposition
+    base : ``auto``, ``zmin`` or a JSON file; layer_height, min_height, max_height : mm;
+        union : ``min``, ``smooth``, ``chamfer``, ``stairs``; radius : mm or None (the engine's
+        default); partition_saddles : cut at the saddles into parts printed one after another
+    targets : None (suggested by the engine), a targets JSON file, or a list of [x, y, z] points
+        and polylines (lists of points), mm; they become objects in the ``Targets`` group,
+        which the user may move: a recompute slices with them as they are then
+
+    Returns the ``App::DocumentObjectGroupPython``; after a recompute its ``Layers`` group holds
+    one Part compound of wires per layer, ``Targets`` the targets, and ``Status``,
+    ``LayerCount``, ``PathLength``, ``LayerHeightMin/Mean/Max``, ``Warnings``, ``Report`` say
+    what came out. Raises ``core.errors.ParameterError`` for a bad argument (nothing is added).
+    """
+    from core.paths.slicer import PathsOptions
+
+    from freecad_workbench.features import paths as _paths
+    from freecad_workbench.features.decomposition import sync_children
+
+    dec = is_decomposition(source)
+    if not dec and not (hasattr(source, "Document") and hasattr(getattr(source, "Mesh", None), "Topology")):
+        raise _parameter_error(f"source must be a mesh object or a Tessera decomposition, got "
+                               f"{getattr(source, 'Label', type(source).__name__)!r}")
+    _check_choice("surface", surface, _paths.SURFACES)
+    if surface != "input" and not dec:
+        raise _parameter_error(f"surface {surface!r} needs a Tessera decomposition as source; "
+                               f"{source.Label} is a mesh (use surface='input')")
+    if not isinstance(base, str) or not (base in ("auto", "zmin") or os.path.isfile(base)):
+        raise _parameter_error(f"base must be 'auto', 'zmin' or an existing JSON file, got {base!r}")
+    if radius is not None and not (isinstance(radius, (int, float)) and radius > 0):
+        raise _parameter_error(f"radius must be None or a number of mm > 0, got {radius!r}")
+    _checked(lambda: PathsOptions(base=base, layer_height=layer_height, min_height=min_height,
+                                  max_height=max_height, union=union, radius=radius,
+                                  partition_saddles=bool(partition_saddles)).check())
+    targets_file, shapes = "", None
+    if isinstance(targets, (str, os.PathLike)):
+        targets_file = os.path.abspath(os.fspath(targets))
+        if not os.path.isfile(targets_file):
+            raise _parameter_error(f"targets: {targets_file} is not a file; give a targets JSON file or a list "
+                                   "of points")
+    elif targets is not None:
+        if surface == "shells":
+            raise _parameter_error("targets with surface 'shells': each shell is sliced on its own; leave targets out "
+                                   "(each shell's are suggested, then movable) or slice surface 'input'")
+        shapes = _target_shapes(targets)
+    doc = source.Document
+    obj = doc.addObject("App::DocumentObjectGroupPython", name)
+    _paths.Paths(obj)
+    obj.Source = source
+    obj.Surface = surface
+    obj.Base = base
+    obj.LayerHeight, obj.MinHeight, obj.MaxHeight = float(layer_height), float(min_height), float(max_height)
+    obj.Union = union
+    obj.Radius = float(radius or 0.0)
+    obj.PartitionSaddles = bool(partition_saddles)
+    obj.TargetsFile = targets_file
+    if shapes:
+        given = {("input" if surface == "input" else "skeleton_top"): shapes}
+        sync_children(obj, [_paths.publish_targets(obj, [], given)], obj.Name)
+    _stage_view(obj)
+    return obj
+
+
+def is_paths(obj) -> bool:
+    """True for a Tessera Paths object."""
+    from freecad_workbench.features.paths import is_paths as _is
+
+    return _is(obj)
+
+
+def paths_results(obj) -> list:
+    """The engine's ``(core.paths.sources.PathSurface, core.paths.slicer.PathsResult)`` pairs of
+    a Paths object, one per surface (cached; sliced now after reopening a document)."""
+    if not is_paths(obj):
+        raise _parameter_error(f"{getattr(obj, 'Label', repr(obj))} is not a Tessera paths object")
+    return obj.Proxy.core(obj)
+
+
+__all__ += ["make_paths", "is_paths", "paths_results"]
+
+
+def is_partition(obj) -> bool:
+    """True for a Tessera Partition object."""
+    try:
+        from freecad_workbench.features.partition import is_partition as _is
+    except ImportError:
+        return False
+    return _is(obj)
+
+
+# --------------------------------------------------------------------------- partition (support-free parts)
+
+
+def make_partition(mesh_obj, overhang: float = 45.0, build_volume=None, runs: int = 200, seed: int = 0,
+                   connector: str = "none", name: str = "Partition"):
+    """Add a support-free partition of a closed mesh object (not yet computed: call
+    ``doc.recompute()``), as ``tessera partition`` makes it.
+
+    mesh_obj : a closed mesh object (``Mesh::Feature``; linked, and hidden)
+    overhang : degrees (0 < overhang < 90); build_volume : None or x, y, z mm every part must fit;
+    runs, seed : the Monte Carlo runs of the skeleton decomposition and their seed; connector :
+    ``none``, ``pin``, ``snap``, ``bolt:M3``, ... across each cut
+
+    Returns the ``App::DocumentObjectGroupPython``; after a recompute its groups hold the parts
+    (``Parts``: Part solids in model position, each with ``PrintDirection``, ``SupportArea``,
+    ``PartVolume``), the cut planes (``CutPlanes``: a ``Part::Plane`` per cut; move one and
+    recompute, and the model is cut again along the planes as they are) and an arrow per part
+    (``PrintDirections``). Raises ``core.errors.ParameterError`` for a bad argument (nothing is
+    added); errors while partitioning go to ``Status`` and the Report view.
+    """
+    from core.partition.params import PartitionParams
+
+    from freecad_workbench.features import partition as _part
+
+    if not (hasattr(mesh_obj, "Document") and hasattr(getattr(mesh_obj, "Mesh", None), "Topology")):
+        label = getattr(mesh_obj, "Label", type(mesh_obj).__name__)
+        raise _parameter_error(f"mesh_obj must be a mesh object, got {label!r}; a Part shape must be meshed first "
+                               "(MeshPart.meshFromShape)")
+    _check_int("runs", runs, 1)
+    _check_int("seed", seed, 0)
+    volume = None if build_volume is None else _volume(build_volume)
+    params = _checked(lambda: PartitionParams(overhang=overhang, build_volume=volume, runs=runs, seed=seed,
+                                              connector=str(connector)))
+    obj = mesh_obj.Document.addObject("App::DocumentObjectGroupPython", name)
+    _part.Partition(obj)
+    obj.Source = mesh_obj
+    obj.Overhang = float(overhang)
+    obj.BuildVolume = FreeCAD.Vector(*(volume or (0.0, 0.0, 0.0)))
+    obj.Runs, obj.Seed, obj.Connector = int(runs), int(seed), params.connector
+    mesh_obj.Visibility = False
+    _stage_view(obj)
+    return obj
+
+
+__all__ += ["make_partition", "is_partition"]

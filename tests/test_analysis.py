@@ -96,6 +96,15 @@ def test_an_open_part_is_refused_by_name():
         ready_for_meshing(opened, 2.0)
 
 
+def test_skins_of_an_open_model_are_refused_before_meshing(tmp_path):
+    from core.analysis.study import StudyOptions, run_study
+
+    column = _box((10.0, 10.0, 50.0))
+    case = LoadCase(1.0, 10.0, (5.0, 5.0, 50.0))
+    with pytest.raises(ParameterError, match="--compare-skins none"):
+        run_study(None, (column.vertices, column.faces[1:]), case, PA12, StudyOptions(skins=(1.0,)), tmp_path)
+
+
 def test_built_in_chair_is_a_closed_solid():
     from core.mesh.models import CHAIR_SEAT_TOP, chair_model
 

@@ -14,7 +14,7 @@ from ..geometry.solids import boundary_edges
 
 T = TypeVar("T")
 #: A part that cannot be coarsened is meshed on its own triangles only up to this many of them.
-AS_IT_IS_FACES = 40_000
+AS_IT_IS_FACES = 100_000
 
 
 @dataclass(frozen=True)

@@ -71,6 +71,14 @@ def run_study(parts: Sequence[Body] | None, surface: tuple[np.ndarray, np.ndarra
     if wants_skins and surface is None:
         raise ParameterError("solid skins are made from the model's surface, which a folder of parts does not "
                              "hold: give the mesh (or .tess) instead, or --compare-skins none")
+    if wants_skins:
+        from ..geometry.solids import boundary_edges
+
+        open_edges = len(boundary_edges(np.asarray(surface[1])))
+        if open_edges:
+            raise ParameterError(f"the model's surface is open ({open_edges} open edges), and a solid skin needs a "
+                                 "closed model: add --compare-skins none --no-equal-volume-skin to analyse the "
+                                 "decomposition alone, or close the model first (MeshLab's 'Close Holes')")
     folder = Path(folder)
     normal = surface_normals(*surface) if surface is not None else None
     results = []

@@ -35,7 +35,7 @@ import json
 import os
 import tempfile
 import time
-from typing import Dict, List
+from typing import Dict
 
 import FreeCAD
 
@@ -282,29 +282,59 @@ def target_items(objs, surface) -> list:
     return items
 
 
+def _chain(seg):
+    """The points (k, 3) of segments (s, 2, 3) that chain into one polyline or loop, in order
+    (a loop repeats its first point), or None."""
+    import numpy as np
+
+    keys = {}
+    ends = np.array([[keys.setdefault(tuple(np.round(p, 9)), len(keys)) for p in pair] for pair in seg.tolist()])
+    n = len(keys)
+    nbr = [[] for _ in range(n)]
+    for a, b in ends.tolist():
+        nbr[a].append(b)
+        nbr[b].append(a)
+    if any(len(x) > 2 for x in nbr) or n < 2:
+        return None
+    start = next((i for i in range(n) if len(nbr[i]) == 1), 0)
+    order, prev = [start], -1
+    while True:
+        nxt = [x for x in nbr[order[-1]] if x != prev]
+        if not nxt or nxt[0] == start:
+            break
+        prev = order[-1]
+        order.append(nxt[0])
+    if len(order) != n:
+        return None
+    point = {i: p for p, i in keys.items()}
+    pts = [point[i] for i in order]
+    return pts + [pts[0]] if len(nbr[start]) == 2 else pts
+
+
 def target_shape(source):
-    """A Part shape of a ``core.paths.targets.Source``: its point, or its segments as a wire (a
-    compound of wires or points where they do not chain)."""
+    """A Part shape of a ``core.paths.targets.Source``: its point, its segments as one polygon
+    (a loop closed) where they chain, else a compound of its edges and points."""
     import numpy as np
     import Part
 
+    V = FreeCAD.Vector
     seg = np.asarray(source.segments, dtype=np.float64).reshape(-1, 2, 3)
     long = np.linalg.norm(seg[:, 1] - seg[:, 0], axis=1) > 1e-9
-    V = FreeCAD.Vector
-    if not long.any():
-        return Part.Compound([Part.Vertex(V(*p)) for p in np.unique(seg[:, 0], axis=0).tolist()]) \
-            if len(np.unique(seg[:, 0], axis=0)) > 1 else Part.Vertex(V(*seg[0, 0].tolist()))
-    edges = [Part.LineSegment(V(*a), V(*b)).toShape() for a, b in seg[long].tolist()]
-    wires = [Part.Wire(group) for group in Part.__sortEdges__(edges)] if hasattr(Part, "__sortEdges__") \
-        else [Part.Wire(edges)]
-    return wires[0] if len(wires) == 1 else Part.Compound(wires)
+    points = np.unique(seg[~long, 0], axis=0)
+    if not long.any() and len(points) == 1:
+        return Part.Vertex(V(*points[0].tolist()))
+    pts = _chain(seg[long]) if long.any() and not (~long).any() else None
+    if pts is not None:
+        return Part.makePolygon([V(*p) for p in pts])
+    return Part.Compound([Part.LineSegment(V(*a), V(*b)).toShape() for a, b in seg[long].tolist()]
+                         + [Part.Vertex(V(*p)) for p in points.tolist()])
 
 
-def _new_target(source, surface_name: str):
+def _new_target(shape, surface_name: str, name: str, kind: str):
     def fill(child) -> None:
         if child.Shape.isNull():   # made now: later the user's placement and shape are kept
-            child.Shape = target_shape(source)
-        set_info(child, TargetSurface=surface_name, TargetName=str(source.name), TargetKind=str(source.kind))
+            child.Shape = shape
+        set_info(child, TargetSurface=surface_name, TargetName=str(name), TargetKind=str(kind))
         _view(child, TARGET_COLOR, point_size=8.0, line_width=3.0)
 
     return fill
@@ -314,9 +344,10 @@ def _keep(child) -> None:
     """An existing target: left as the user has it."""
 
 
-def publish_targets(obj, pairs, keep_all: bool = True) -> None:
-    """Add target objects for each sliced surface that has none (the engine's targets); the
-    existing ones (moved, or of surfaces not sliced now) stay as they are."""
+def publish_targets(obj, pairs, given=None):
+    """The ``Targets`` group's spec: target objects for each sliced surface that has none (the
+    engine's targets, or ``given``: surface name -> Part shapes); the existing ones (moved, or of
+    surfaces not sliced now) stay as they are."""
     group = _group(obj, TARGETS_KEY)
     have = target_objects(obj, [s.name for s, _ in pairs])
     specs = []
@@ -330,7 +361,11 @@ def publish_targets(obj, pairs, keep_all: bool = True) -> None:
             continue
         for i, src in enumerate(result.targets):
             specs.append((f"{surface.name}:{i}", "Part::Feature", f"target_{surface.name}_{i}",
-                          _new_target(src, surface.name)))
+                          _new_target(target_shape(src), surface.name, src.name, src.kind)))
+    for name, shapes in (given or {}).items():
+        for i, shape in enumerate(shapes):
+            specs.append((f"{name}:{i}", "Part::Feature", f"target_{name}_{i}", _new_target(shape, name, f"target {i}",
+                                                                                         "given")))
 
     def fill(g) -> None:
         sync_children(g, specs, f"{obj.Name}_t")
@@ -467,7 +502,6 @@ class Paths(CachedStage):
         install_console_logging()
         surfaces = path_surfaces(obj)
         payload = targets_payload(obj, surfaces)
-        src_key = key.split("|")[0]
         t0 = time.perf_counter()
         pairs = []
         with StageProgress(f"Tessera: slicing paths on {obj.Source.Label}") as progress, \
@@ -496,7 +530,6 @@ class Paths(CachedStage):
             if len(obj.Warnings) > SHOWN_WARNINGS:
                 FreeCAD.Console.PrintWarning(f"Tessera: {obj.Label}: ... and {len(obj.Warnings) - SHOWN_WARNINGS} "
                                              "more warnings (see Warnings)\n")
-        del src_key
         self._core = (key, pairs)
         return pairs
 

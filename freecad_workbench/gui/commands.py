@@ -276,6 +276,120 @@ class AnalyseCommand:
             _report_failure("Analyse", exc)
 
 
+def _paths_source(obj) -> bool:
+    from freecad_workbench import api
+
+    return api.is_decomposition(obj) or (obj.isDerivedFrom("Mesh::Feature") and not api.is_tessellation(obj))
+
+
+class PathsCommand:
+    """Slice nonplanar print paths over the selected mesh or Decomposition."""
+
+    def GetResources(self) -> Dict[str, str]:
+        return {
+            "Pixmap": _icon("Tessera_Paths"),
+            "MenuText": "Print paths",
+            "ToolTip": "Slice nonplanar print paths (layers of wires) over the selected mesh or Decomposition; "
+                       "move the objects in its Targets group and recompute to steer the layers (Surface, "
+                       "LayerHeight, ... in the property editor)",
+        }
+
+    def IsActive(self) -> bool:
+        try:
+            return FreeCAD.ActiveDocument is not None and bool(_selected(_paths_source))
+        except Exception:
+            return False
+
+    def Activated(self) -> None:
+        try:
+            from freecad_workbench import api
+
+            found = _selected(_paths_source)
+            if not found:
+                FreeCAD.Console.PrintError("Tessera: select a mesh or a Decomposition to slice print paths on\n")
+                return
+            _recompute_in_transaction(found[0].Document, "Tessera Print paths", lambda: api.make_paths(found[0]))
+        except Exception as exc:
+            _report_failure("Print paths", exc)
+
+
+def _partition_source(obj) -> bool:
+    from freecad_workbench import api
+
+    return obj.isDerivedFrom("Mesh::Feature") and not api.is_tessellation(obj)
+
+
+class PartitionCommand:
+    """Split the selected closed mesh into parts that print without support."""
+
+    def GetResources(self) -> Dict[str, str]:
+        return {
+            "Pixmap": _icon("Tessera_Partition"),
+            "MenuText": "Support-free partition",
+            "ToolTip": "Split the selected closed mesh into parts that each print without support (Part solids with "
+                       "their print direction); move a plane in its CutPlanes group and recompute to cut again there",
+        }
+
+    def IsActive(self) -> bool:
+        try:
+            return FreeCAD.ActiveDocument is not None and bool(_selected(_partition_source))
+        except Exception:
+            return False
+
+    def Activated(self) -> None:
+        try:
+            from freecad_workbench import api
+
+            found = _selected(_partition_source)
+            if not found:
+                FreeCAD.Console.PrintError("Tessera: select a closed mesh to partition\n")
+                return
+            bv = preference_defaults()["build_volume"]
+            _recompute_in_transaction(found[0].Document, "Tessera Partition",
+                                      lambda: api.make_partition(found[0], build_volume=bv))
+        except Exception as exc:
+            _report_failure("Partition", exc)
+
+
+def is_partition_plane(obj) -> bool:
+    """A cut plane of a Tessera Partition (a ``Part::Plane`` in its CutPlanes group)."""
+    from freecad_workbench import api
+
+    return obj is not None and obj.TypeId == "Part::Plane" and any(
+        api.is_partition(g) for parent in obj.InList for g in [parent, *parent.InList])
+
+
+class MovePartitionPlaneCommand:
+    """Drag the selected partition cut plane with FreeCAD's transform dragger; recompute cuts again."""
+
+    def GetResources(self) -> Dict[str, str]:
+        return {
+            "Pixmap": _icon("Tessera_MoveCut"),
+            "MenuText": "Move partition plane",
+            "ToolTip": "Move or turn the selected cut plane of a Partition with the transform dragger; then "
+                       "Recompute (Ctrl+R) cuts the model again along the planes as they are",
+        }
+
+    def IsActive(self) -> bool:
+        try:
+            return FreeCAD.ActiveDocument is not None and bool(_selected(is_partition_plane)) and \
+                FreeCADGui.Control.activeDialog() is False
+        except Exception:
+            return False
+
+    def Activated(self) -> None:
+        try:
+            found = _selected(is_partition_plane)
+            if not found:
+                FreeCAD.Console.PrintError("Tessera: select a cut plane (under a Partition's CutPlanes) to move\n")
+                return
+            FreeCADGui.ActiveDocument.setEdit(found[0].Name, 1)   # 1: FreeCAD's transform dragger
+            FreeCAD.Console.PrintMessage(f"Tessera: drag {found[0].Label}, close the dialog, then Recompute: the "
+                                         "model is cut again along the planes as they are\n")
+        except Exception as exc:
+            _report_failure("Move partition plane", exc)
+
+
 class MoveCutCommand:
     """Drag the selected cut plane along its arm (the Move cut plane task panel)."""
 
@@ -359,16 +473,21 @@ COMMANDS: Dict[str, type] = {
     "Tessera_ExportParts": ExportPartsCommand,
     "Tessera_MoveCut": MoveCutCommand,
     "Tessera_Analyse": AnalyseCommand,
+    "Tessera_Paths": PathsCommand,
+    "Tessera_Partition": PartitionCommand,
+    "Tessera_MovePartitionPlane": MovePartitionPlaneCommand,
     "Tessera_About": AboutCommand,
 }
 
 #: Commands shown in the workbench toolbar and menu, in order (``"Separator"`` allowed).
 TOOLBAR: List[str] = ["Tessera_Tessellate", "Tessera_Edit", "Tessera_Decompose",
                       "Tessera_Fabricate", "Tessera_MoveCut", "Tessera_ExportParts", "Separator",
-                      "Tessera_Analyse", "Separator", "Tessera_About"]
+                      "Tessera_Analyse", "Tessera_Paths", "Tessera_Partition", "Tessera_MovePartitionPlane",
+                      "Separator", "Tessera_About"]
 MENU: List[str] = ["Tessera_Tessellate", "Tessera_Edit", "Tessera_Decompose",
                    "Tessera_Fabricate", "Tessera_MoveCut", "Tessera_ExportParts", "Separator",
-                   "Tessera_Analyse", "Separator", "Tessera_About"]
+                   "Tessera_Analyse", "Tessera_Paths", "Tessera_Partition", "Tessera_MovePartitionPlane",
+                   "Separator", "Tessera_About"]
 
 
 def register() -> List[str]:

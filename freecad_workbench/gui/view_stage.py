@@ -33,6 +33,10 @@ class ViewProviderStage(Stateless):
         obj = getattr(self, "Object", None)
         if obj is not None and api.is_decomposition(obj):
             return paths.icon("Tessera_Decompose")
+        if obj is not None and api.is_paths(obj):
+            return paths.icon("Tessera_Paths")
+        if obj is not None and api.is_partition(obj):
+            return paths.icon("Tessera_Partition")
         if obj is not None and "CutAdjustments" in obj.PropertiesList and not api.is_fabrication(obj):
             return paths.icon("Tessera_MoveCut")
         return paths.icon("Tessera_Fabricate")
@@ -59,15 +63,15 @@ class ViewProviderStage(Stateless):
 
 
 def attach_missing(doc=None) -> int:
-    """Give Decomposition and Fabrication objects without this proxy one (documents written
-    headless or by an older Tessera); returns how many were attached."""
+    """Give Decomposition, Fabrication, stage, Paths and Partition objects without this proxy one
+    (documents written headless or by an older Tessera); returns how many were attached."""
     from freecad_workbench import api
 
     doc = doc or FreeCAD.ActiveDocument
     count = 0
     from freecad_workbench.features.stages import is_stage
 
-    stages = [o for o in (doc.Objects if doc else []) if is_stage(o)]
+    stages = [o for o in (doc.Objects if doc else []) if is_stage(o) or api.is_paths(o) or api.is_partition(o)]
     for obj in api.find_decompositions(doc) + api.find_fabrications(doc) + stages:
         vobj = getattr(obj, "ViewObject", None)
         if vobj is not None and not isinstance(getattr(vobj, "Proxy", None), ViewProviderStage):
