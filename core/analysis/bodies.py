@@ -156,5 +156,5 @@ def ready_for_meshing(body: Body, element_size: float, resize: bool = True,
             out = Body(out.name, out.vertices, out.faces, out.role,
                        out.changes + [f"kept at {kept}: at {element_size:g} mm it could not be meshed"])
         return out, made
-    raise MeshError(f"{body.name} could not be readied for meshing at any size: {problem}; check the part in "
-                    "MeshLab (Select Self Intersecting Faces)")
+    advice = "" if "MeshLab" in problem else "; check the part in MeshLab (Select Self Intersecting Faces)"
+    raise MeshError(f"{body.name} could not be readied for meshing at any size: {problem}{advice}")

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from ..atomic import write_text
-from ..errors import ParameterError
+from ..errors import MeshError, ParameterError
 from ..geometry.part import Part
 from .analyse import ELEMENT_SIZE, Result, analyse_bodies, surface_normals
 from .bodies import Body, at_element_size
@@ -94,12 +94,28 @@ def run_study(parts: Sequence[Body] | None, surface: tuple[np.ndarray, np.ndarra
     if options.equal_volume_skin and parts is not None:
         thicknesses.append(round(thickness_for_volume(sv, sf, results[0].volume), 3))
     for t in thicknesses:
-        skin = solid_skin(sv, sf, t)
-        if change:
-            skin = replace(skin, changes=[f"model {change}"])
-        results.append(analyse_bodies(skin.name, "skin", [skin], case, material, options.element_size,
-                                      options.clearance, None, folder / skin.name, options.threads, progress))
+        results.append(_analyse_skin(sv, sf, t, change, case, material, options, folder, progress))
     return results
+
+
+def _analyse_skin(vertices: np.ndarray, faces: np.ndarray, thickness: float, change: str | None, case: LoadCase,
+                  material: Material, options: StudyOptions, folder: Path,
+                  progress: Callable[[str], None] | None) -> Result:
+    """One skin solved; where gmsh cannot fill it (the offset crowded its triangles at sharp
+    concave edges), again with its inner sheet remeshed (listed in its changes)."""
+    for remesh_inner in (None, options.element_size):
+        skin = solid_skin(vertices, faces, thickness, remesh_inner)
+        if change:
+            skin = replace(skin, changes=[f"model {change}"] + skin.changes)
+        try:
+            return analyse_bodies(skin.name, "skin", [skin], case, material, options.element_size,
+                                  options.clearance, None, folder / skin.name, options.threads, progress)
+        except MeshError:
+            if remesh_inner is not None:
+                raise
+            if progress:
+                progress(f"{skin.name}: could not be meshed as offset; remeshing its inner sheet")
+    raise AssertionError("unreachable")
 
 
 def study_report(results: Sequence[Result], case: LoadCase, material: Material, options: StudyOptions) -> dict:
