@@ -27,7 +27,7 @@ import numpy as np
 import pytest
 
 from test_freecad_addon import ROOT, _isolated_env, _run, _skip_unless, _tessera_errors
-from test_freecad_tessellation import MACRO_GUARD, VENV, _env, _linked_home, _result
+from test_freecad_tessellation import GUI_PRELUDE, VENV, _env, _linked_home, _result
 
 from freecad_workbench.freecad_import import find_freecad_lib
 
@@ -484,30 +484,7 @@ def test_reopen_in_fresh_freecadcmd_keeps_the_parts(built, tmp_path: Path):
 # --------------------------------------------------------------------------- GUI
 
 
-GUI_MACRO = r"""
-import json, os, threading, traceback
-import FreeCAD, FreeCADGui
-from PySide import QtCore, QtGui
-
-result = {}
-
-""" + MACRO_GUARD + r"""
-
-
-def close_dialogs():  # e.g. "save changes?" on closing: never block the run
-    box = QtGui.QApplication.activeModalWidget()
-    if box is not None:
-        box.reject()
-
-
-closer = QtCore.QTimer(FreeCADGui.getMainWindow())
-closer.timeout.connect(close_dialogs)
-closer.start(200)
-
-
-def active(name):
-    cmd = FreeCADGui.Command.get(name) if hasattr(FreeCADGui, "Command") else None
-    return bool(cmd.isActive()) if cmd is not None else None
+GUI_MACRO = GUI_PRELUDE + r"""
 
 
 def run():

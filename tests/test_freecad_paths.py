@@ -13,7 +13,7 @@ import sys
 import pytest
 
 from test_freecad_addon import ROOT, _isolated_env, _run, _skip_unless, _tessera_errors
-from test_freecad_tessellation import MACRO_GUARD, VENV, _env, _linked_home, _result
+from test_freecad_tessellation import GUI_PRELUDE, VENV, _env, _linked_home, _result
 
 from freecad_workbench.freecad_import import find_freecad_lib
 
@@ -257,29 +257,7 @@ def test_reopened_paths_keep_the_moved_target_and_recompute_the_same(sliced):
 
 # --------------------------------------------------------------------------- GUI
 
-GUI_MACRO = r"""
-import json, os, threading, traceback
-import FreeCAD, FreeCADGui
-from PySide import QtCore, QtGui
-
-result = {}
-""" + MACRO_GUARD + r"""
-
-
-def close_dialogs():
-    box = QtGui.QApplication.activeModalWidget()
-    if box is not None:
-        box.reject()
-
-
-closer = QtCore.QTimer(FreeCADGui.getMainWindow())
-closer.timeout.connect(close_dialogs)
-closer.start(200)
-
-
-def active(name):
-    cmd = FreeCADGui.Command.get(name) if hasattr(FreeCADGui, "Command") else None
-    return bool(cmd.isActive()) if cmd is not None else None
+GUI_MACRO = GUI_PRELUDE + r"""
 
 
 def run():

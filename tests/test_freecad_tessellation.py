@@ -367,6 +367,33 @@ guard.daemon = True
 guard.start()
 """
 
+#: The start of a GUI macro: imports, ``result``, MACRO_GUARD, a timer that rejects any modal
+#: dialog (e.g. "save changes?" on closing: never block the run), and ``active(command)``.
+GUI_PRELUDE = r"""
+import json, os, threading, traceback
+import FreeCAD, FreeCADGui
+from PySide import QtCore, QtGui
+
+result = {}
+""" + MACRO_GUARD + r"""
+
+
+def close_dialogs():
+    box = QtGui.QApplication.activeModalWidget()
+    if box is not None:
+        box.reject()
+
+
+closer = QtCore.QTimer(FreeCADGui.getMainWindow())
+closer.timeout.connect(close_dialogs)
+closer.start(200)
+
+
+def active(name):
+    cmd = FreeCADGui.Command.get(name) if hasattr(FreeCADGui, "Command") else None
+    return bool(cmd.isActive()) if cmd is not None else None
+"""
+
 GUI_MACRO = r"""
 import json, os, sys, threading, traceback
 import FreeCAD, FreeCADGui

@@ -88,10 +88,11 @@ def test_growth_on_a_uniform_mesh_takes_an_icospheres_steps_where_the_mesh_itsel
     auto = tessellate(ctx, TessellationOptions(cells=20, seed=2, backend="numpy"), backend)
     assert uni.growth_mesh["kind"] == "uniform" and auto.growth_mesh["kind"] == "uniform"
     np.testing.assert_array_equal(auto.labels, uni.labels)
-    # on the UV sphere itself the poles' slivers hold the fronts back: 2,000 steps do not finish
+    # on the UV sphere itself the poles' slivers hold the fronts back: three times the steps the
+    # uniform mesh took do not finish
     with pytest.raises(TesseraError, match="did not converge"):
-        tessellate(ctx, TessellationOptions(cells=20, seed=2, growth_mesh="input", backend="numpy",
-                                            growth=GrowthParams(max_steps=2000)), backend)
+        tessellate(MeshContext(v, f, GrowthParams(max_steps=3 * uni.steps)),
+                   TessellationOptions(cells=20, seed=2, growth_mesh="input", backend="numpy"), backend)
     # the yardstick: an icosphere with about as many vertices as the growth mesh, as many cells
     n = uni.growth_mesh["vertices"]
     level = int(round(np.log((n - 2) / 10) / np.log(4)))

@@ -47,7 +47,6 @@ class TessellationOptions:
     lloyd_iters: int = 5
     seed: int = 0
     backend: str = "auto"
-    growth: GrowthParams = field(default_factory=GrowthParams)
     growth_mesh: str = "auto"
     start: str = "seeds"
 

@@ -168,187 +168,137 @@ class EditCommand:
             _report_failure("Edit", exc)
 
 
-class DecomposeCommand:
+class _MakeOnSelection:
+    """A command that makes a Tessera feature from the selected object: subclasses name the icon,
+    menu text, tool tip, what the selection must be (``accepts``), the hint shown when nothing
+    fits, and ``make(obj)``; the feature is recomputed in one undoable transaction."""
+
+    icon = menu = tooltip = hint = ""
+    title = ""   # the undo entry's name after "Tessera " (default: the menu text)
+
+    def accepts(self, obj) -> bool:
+        raise NotImplementedError
+
+    def make(self, obj):
+        raise NotImplementedError
+
+    def GetResources(self) -> Dict[str, str]:
+        return {"Pixmap": _icon(self.icon), "MenuText": self.menu, "ToolTip": self.tooltip}
+
+    def IsActive(self) -> bool:
+        try:
+            return FreeCAD.ActiveDocument is not None and bool(_selected(self.accepts))
+        except Exception:
+            return False
+
+    def Activated(self) -> None:
+        try:
+            found = _selected(self.accepts)
+            if not found:
+                FreeCAD.Console.PrintError(f"Tessera: {self.hint}\n")
+                return
+            _recompute_in_transaction(found[0].Document, f"Tessera {self.title or self.menu}",
+                                      lambda: self.make(found[0]))
+        except Exception as exc:
+            _report_failure(self.menu, exc)
+
+
+class DecomposeCommand(_MakeOnSelection):
     """Decompose the selected Tessellation into a staircase skeleton and one shell per cell."""
 
-    def GetResources(self) -> Dict[str, str]:
-        return {
-            "Pixmap": _icon("Tessera_Decompose"),
-            "MenuText": "Decompose",
-            "ToolTip": "Turn the selected Tessellation into a staircase skeleton and one shell "
-                       "per cell (parameters: Border, Shell, Steps, ... in the property editor)",
-        }
+    icon, menu, hint = "Tessera_Decompose", "Decompose", "select a Tessellation to decompose"
+    tooltip = ("Turn the selected Tessellation into a staircase skeleton and one shell per cell (parameters: "
+               "Border, Shell, Steps, ... in the property editor)")
 
-    def IsActive(self) -> bool:
-        try:
-            from freecad_workbench import api
+    def accepts(self, obj) -> bool:
+        from freecad_workbench import api
 
-            return FreeCAD.ActiveDocument is not None and bool(_selected(api.is_tessellation))
-        except Exception:
-            return False
+        return api.is_tessellation(obj)
 
-    def Activated(self) -> None:
-        try:
-            from freecad_workbench import api
+    def make(self, tess):
+        from freecad_workbench import api
 
-            found = _selected(api.is_tessellation)
-            if not found:
-                FreeCAD.Console.PrintError("Tessera: select a Tessellation to decompose\n")
-                return
-            tess = found[0]
-            prefs = preference_defaults()
-            _recompute_in_transaction(tess.Document, "Tessera Decompose",
-                                      lambda: api.make_decomposition(
-                                          tess, shell=prefs["shell"],
-                                          clearance=prefs["clearance"]))
-        except Exception as exc:
-            _report_failure("Decompose", exc)
+        prefs = preference_defaults()
+        return api.make_decomposition(tess, shell=prefs["shell"], clearance=prefs["clearance"])
 
 
-class FabricateCommand:
+class _OnDecomposition(_MakeOnSelection):
+    """A command on the selected Decomposition."""
+
+    def accepts(self, obj) -> bool:
+        from freecad_workbench import api
+
+        return api.is_decomposition(obj)
+
+
+class FabricateCommand(_OnDecomposition):
     """Cut, connect, number and pack the parts of the selected Decomposition."""
 
-    def GetResources(self) -> Dict[str, str]:
-        return {
-            "Pixmap": _icon("Tessera_Fabricate"),
-            "MenuText": "Fabricate",
-            "ToolTip": "Cut the selected Decomposition's skeleton, join connectors, number the "
-                       "parts and pack them into build volumes",
-        }
+    icon, menu, hint = "Tessera_Fabricate", "Fabricate", "select a Decomposition to fabricate"
+    tooltip = ("Cut the selected Decomposition's skeleton, join connectors, number the parts and pack them into "
+               "build volumes")
 
-    def IsActive(self) -> bool:
-        try:
-            from freecad_workbench import api
+    def make(self, dec):
+        from freecad_workbench import api
 
-            return FreeCAD.ActiveDocument is not None and bool(_selected(api.is_decomposition))
-        except Exception:
-            return False
-
-    def Activated(self) -> None:
-        try:
-            from freecad_workbench import api
-
-            found = _selected(api.is_decomposition)
-            if not found:
-                FreeCAD.Console.PrintError("Tessera: select a Decomposition to fabricate\n")
-                return
-            dec = found[0]
-            prefs = preference_defaults()
-            _recompute_in_transaction(dec.Document, "Tessera Fabricate",
-                                      lambda: api.make_fabrication(
-                                          dec, build_volume=prefs["build_volume"],
-                                          connector=prefs["connector"]))
-        except Exception as exc:
-            _report_failure("Fabricate", exc)
+        prefs = preference_defaults()
+        return api.make_fabrication(dec, build_volume=prefs["build_volume"], connector=prefs["connector"])
 
 
-class AnalyseCommand:
+class AnalyseCommand(_OnDecomposition):
     """Solve the selected Decomposition (FEM, CalculiX) and add a standard FEM Analysis."""
 
-    def GetResources(self) -> Dict[str, str]:
-        return {
-            "Pixmap": _icon("Tessera_Analyse"),
-            "MenuText": "Analyse (FEM)",
-            "ToolTip": "Solve the selected Decomposition's parts (shells bonded to the skeleton) under 10 N "
-                       "on its top, held 1 mm above its base, and add a FEM Analysis (mesh, PA12, "
-                       "constraints, CalculiX solver, results) to inspect and re-run with the FEM workbench",
-        }
+    icon, menu, hint, title = "Tessera_Analyse", "Analyse (FEM)", "select a Decomposition to analyse", "Analyse"
+    tooltip = ("Solve the selected Decomposition's parts (shells bonded to the skeleton) under 10 N on its top, "
+               "held 1 mm above its base, and add a FEM Analysis (mesh, PA12, constraints, CalculiX solver, "
+               "results) to inspect and re-run with the FEM workbench")
 
-    def IsActive(self) -> bool:
-        try:
-            from freecad_workbench import api
+    def make(self, dec):
+        from freecad_workbench import api
 
-            return FreeCAD.ActiveDocument is not None and bool(_selected(api.is_decomposition))
-        except Exception:
-            return False
-
-    def Activated(self) -> None:
-        try:
-            from freecad_workbench import api
-
-            found = _selected(api.is_decomposition)
-            if not found:
-                FreeCAD.Console.PrintError("Tessera: select a Decomposition to analyse\n")
-                return
-            dec = found[0]
-            _recompute_in_transaction(dec.Document, "Tessera Analyse", lambda: api.make_analysis(dec))
-        except Exception as exc:
-            _report_failure("Analyse", exc)
+        return api.make_analysis(dec)
 
 
-def _paths_source(obj) -> bool:
-    from freecad_workbench import api
-
-    return api.is_decomposition(obj) or (obj.isDerivedFrom("Mesh::Feature") and not api.is_tessellation(obj))
-
-
-class PathsCommand:
+class PathsCommand(_MakeOnSelection):
     """Slice nonplanar print paths over the selected mesh or Decomposition."""
 
-    def GetResources(self) -> Dict[str, str]:
-        return {
-            "Pixmap": _icon("Tessera_Paths"),
-            "MenuText": "Print paths",
-            "ToolTip": "Slice nonplanar print paths (layers of wires) over the selected mesh or Decomposition; "
-                       "move the objects in its Targets group and recompute to steer the layers (Surface, "
-                       "LayerHeight, ... in the property editor)",
-        }
+    icon, menu, hint = "Tessera_Paths", "Print paths", "select a mesh or a Decomposition to slice print paths on"
+    tooltip = ("Slice nonplanar print paths (layers of wires) over the selected mesh or Decomposition; move the "
+               "objects in its Targets group and recompute to steer the layers (Surface, LayerHeight, ... in the "
+               "property editor)")
 
-    def IsActive(self) -> bool:
-        try:
-            return FreeCAD.ActiveDocument is not None and bool(_selected(_paths_source))
-        except Exception:
-            return False
+    def accepts(self, obj) -> bool:
+        from freecad_workbench import api
 
-    def Activated(self) -> None:
-        try:
-            from freecad_workbench import api
+        return api.is_decomposition(obj) or _plain_mesh(obj)
 
-            found = _selected(_paths_source)
-            if not found:
-                FreeCAD.Console.PrintError("Tessera: select a mesh or a Decomposition to slice print paths on\n")
-                return
-            _recompute_in_transaction(found[0].Document, "Tessera Print paths", lambda: api.make_paths(found[0]))
-        except Exception as exc:
-            _report_failure("Print paths", exc)
+    def make(self, source):
+        from freecad_workbench import api
+
+        return api.make_paths(source)
 
 
-def _partition_source(obj) -> bool:
+def _plain_mesh(obj) -> bool:
+    """A mesh object that is not a Tessellation."""
     from freecad_workbench import api
 
     return obj.isDerivedFrom("Mesh::Feature") and not api.is_tessellation(obj)
 
 
-class PartitionCommand:
+class PartitionCommand(_MakeOnSelection):
     """Split the selected closed mesh into parts that print without support."""
 
-    def GetResources(self) -> Dict[str, str]:
-        return {
-            "Pixmap": _icon("Tessera_Partition"),
-            "MenuText": "Support-free partition",
-            "ToolTip": "Split the selected closed mesh into parts that each print without support (Part solids with "
-                       "their print direction); move a plane in its CutPlanes group and recompute to cut again there",
-        }
+    icon, menu, hint, title = "Tessera_Partition", "Support-free partition", "select a closed mesh to partition", "Partition"
+    tooltip = ("Split the selected closed mesh into parts that each print without support (Part solids with "
+               "their print direction); move a plane in its CutPlanes group and recompute to cut again there")
 
-    def IsActive(self) -> bool:
-        try:
-            return FreeCAD.ActiveDocument is not None and bool(_selected(_partition_source))
-        except Exception:
-            return False
+    def accepts(self, obj) -> bool:
+        return _plain_mesh(obj)
 
-    def Activated(self) -> None:
-        try:
-            from freecad_workbench import api
+    def make(self, mesh):
+        from freecad_workbench import api
 
-            found = _selected(_partition_source)
-            if not found:
-                FreeCAD.Console.PrintError("Tessera: select a closed mesh to partition\n")
-                return
-            bv = preference_defaults()["build_volume"]
-            _recompute_in_transaction(found[0].Document, "Tessera Partition",
-                                      lambda: api.make_partition(found[0], build_volume=bv))
-        except Exception as exc:
-            _report_failure("Partition", exc)
+        return api.make_partition(mesh, build_volume=preference_defaults()["build_volume"])
 
 
 def is_partition_plane(obj) -> bool:
