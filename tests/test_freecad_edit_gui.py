@@ -26,7 +26,7 @@ import numpy as np
 import pytest
 
 from test_freecad_addon import ROOT, _isolated_env, _run, _skip_unless, _tessera_errors
-from test_freecad_tessellation import MACRO_GUARD, VENV, _colour_clusters, _linked_home, _result
+from test_freecad_tessellation import GUI_EPILOGUE, MACRO_GUARD, VENV, _colour_clusters, _linked_home, _result
 
 from freecad_workbench import paths
 
@@ -496,17 +496,7 @@ def run():
         FreeCADGui.updateGui()
         view.saveImage(FINAL_IMAGE, 800, 600, "White")
         result["images"] = [os.path.isfile(EDIT_IMAGE), os.path.isfile(FINAL_IMAGE)]
-    except Exception:
-        result["error"] = traceback.format_exc()
-    finally:
-        save()
-        for name in list(FreeCAD.listDocuments()):
-            FreeCAD.closeDocument(name)
-        QtCore.QTimer.singleShot(0, FreeCADGui.getMainWindow().close)
-
-
-QtCore.QTimer.singleShot(0, run)
-"""
+""" + GUI_EPILOGUE
 
 def _largest_share(path: Path) -> float:
     """Share of the model's pixels in the most common chromaticity (as ``_colour_clusters``)."""

@@ -27,7 +27,7 @@ import numpy as np
 import pytest
 
 from test_freecad_addon import ROOT, _isolated_env, _run, _skip_unless, _tessera_errors
-from test_freecad_tessellation import GUI_PRELUDE, VENV, _env, _linked_home, _result
+from test_freecad_tessellation import GUI_EPILOGUE, GUI_PRELUDE, VENV, _env, _linked_home, _result
 
 from freecad_workbench.freecad_import import find_freecad_lib
 
@@ -603,17 +603,7 @@ def run():
         seen.update(seconds=time.time() - t0, status=tess.Status, cells=[cells_before, tess.CellCount])
         result["cancel"] = seen
         closer.start(200)
-    except Exception:
-        result["error"] = traceback.format_exc()
-    finally:
-        save()
-        for name in list(FreeCAD.listDocuments()):
-            FreeCAD.closeDocument(name)
-        QtCore.QTimer.singleShot(0, FreeCADGui.getMainWindow().close)
-
-
-QtCore.QTimer.singleShot(0, run)
-"""
+""" + GUI_EPILOGUE
 
 
 def test_gui_commands_decompose_fabricate_export(tmp_path: Path):

@@ -13,7 +13,7 @@ import sys
 import pytest
 
 from test_freecad_addon import ROOT, _isolated_env, _run, _skip_unless, _tessera_errors
-from test_freecad_tessellation import GUI_PRELUDE, VENV, _env, _linked_home, _result
+from test_freecad_tessellation import GUI_EPILOGUE, GUI_PRELUDE, VENV, _env, _linked_home, _result
 
 from freecad_workbench.freecad_import import find_freecad_lib
 
@@ -284,17 +284,7 @@ def run():
         FreeCADGui.Selection.addSelection(paths)
         FreeCADGui.runCommand("Std_Delete")
         result["left"] = len([o for o in doc.Objects if "TesseraKey" in o.PropertiesList])
-    except Exception:
-        result["error"] = traceback.format_exc()
-    finally:
-        save()
-        for name in list(FreeCAD.listDocuments()):
-            FreeCAD.closeDocument(name)
-        QtCore.QTimer.singleShot(0, FreeCADGui.getMainWindow().close)
-
-
-QtCore.QTimer.singleShot(0, run)
-"""
+""" + GUI_EPILOGUE
 
 
 def test_gui_paths_command(tmp_path):

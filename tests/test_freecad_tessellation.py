@@ -394,6 +394,22 @@ def active(name):
     return bool(cmd.isActive()) if cmd is not None else None
 """
 
+#: The end of a GUI macro's ``run()`` (its body a ``try:`` block): any error into ``result``, then
+#: ``save()``, every document closed, the main window closed; and ``run`` started once the event
+#: loop is up.
+GUI_EPILOGUE = r"""
+    except Exception:
+        result["error"] = traceback.format_exc()
+    finally:
+        save()
+        for name in list(FreeCAD.listDocuments()):
+            FreeCAD.closeDocument(name)
+        QtCore.QTimer.singleShot(0, FreeCADGui.getMainWindow().close)
+
+
+QtCore.QTimer.singleShot(0, run)
+"""
+
 GUI_MACRO = r"""
 import json, os, sys, threading, traceback
 import FreeCAD, FreeCADGui
