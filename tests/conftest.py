@@ -152,3 +152,14 @@ def read_ply_vertices(path: Path) -> np.ndarray:
             assert parts[1] != "list", "list properties on vertices are not expected"
             props.append((parts[2], _PLY_TYPES[parts[1]]))
     return np.frombuffer(data, dtype=np.dtype(props), count=n, offset=end)
+
+
+def self_crossing_faces(vertices: np.ndarray, faces: np.ndarray) -> int:
+    """How many faces of a mesh (k, 3) mm, (f, 3) cross another of its faces (pymeshlab's exact
+    triangle-triangle test; pymeshlab is a test dependency)."""
+    import pymeshlab
+
+    ms = pymeshlab.MeshSet()
+    ms.add_mesh(pymeshlab.Mesh(np.asarray(vertices, dtype=np.float64), np.asarray(faces, dtype=np.int32)))
+    ms.compute_selection_by_self_intersections_per_face()
+    return int(ms.current_mesh().selected_face_number())

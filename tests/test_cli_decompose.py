@@ -7,6 +7,7 @@ import logging
 import pytest
 import trimesh
 
+from conftest import self_crossing_faces
 from test_cli import run_cli
 
 pytest.importorskip("manifold3d", reason="decomposition needs manifold3d (pip install manifold3d)")
@@ -46,6 +47,15 @@ def test_writes_every_part_as_a_closed_solid(result):
         assert mesh.is_watertight and mesh.is_winding_consistent and mesh.volume > 0, entry["name"]
         assert mesh.volume == pytest.approx(entry["volume_mm3"], rel=1e-3)
         assert entry["watertight"]
+
+
+def test_the_default_skeleton_does_not_cross_itself(tmp_path):
+    """Slivers beside the steps' edges turned over at their depth: 43 faces of the default
+    model's skeleton crossed another before ``solids.untangle`` mended them."""
+    code, _, stderr = run_cli(["-q", "decompose", "default", "--cells", "20", "-o", str(tmp_path)])
+    assert code == 0, stderr
+    mesh = trimesh.load(tmp_path / "skeleton.stl", force="mesh")
+    assert self_crossing_faces(mesh.vertices, mesh.faces) == 0
 
 
 def test_report_holds_parameters_volumes_and_the_skin_comparison(result):

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from conftest import backend, model_path
+from conftest import backend, model_path, self_crossing_faces
 
 m3d = pytest.importorskip("manifold3d", reason="manifold3d checks solids (pip install manifold3d)")
 
@@ -99,3 +99,14 @@ def test_bunny_outer_surfaces_reproduce_the_input(bunny150):
     parts = trimesh.util.concatenate([trimesh.Trimesh(p.vertices, p.faces, process=False) for p in dec.parts])
     _, distance, _ = trimesh.proximity.closest_point(parts, samples)
     assert distance.max() <= dec.params.clearance + 0.05, distance.max()
+
+
+
+def test_skeleton_crosses_itself_at_fewer_places(ring150):
+    """Slivers beside a step's edge that turned over made the skeleton cross itself
+    (``solids.untangle`` mends them; 364 faces of this skeleton crossed another before, 178 after).
+    What is left: folds wider than a sliver at sharp creases (the issue notes count them)."""
+    _, dec = ring150
+    crossing = sum(self_crossing_faces(p.vertices, p.faces) for p in dec.skeleton)
+    faces = sum(len(p.faces) for p in dec.skeleton)
+    assert crossing <= 0.002 * faces, f"{crossing} of {faces} skeleton faces cross another"

@@ -24,7 +24,7 @@ from scipy.sparse.csgraph import connected_components
 from ..errors import Misfit, ParameterError
 from .inlay import InlayLayout
 from ..geometry.part import Part, stl_manifold, stl_safe
-from ..geometry.solids import boundary_edges, slab_between
+from ..geometry.solids import boundary_edges, slab_between, untangle
 
 
 @dataclass(frozen=True)
@@ -313,6 +313,7 @@ def _face_components(faces: np.ndarray, n_vertices: int) -> np.ndarray:
 
 
 WALL_ROOM = 0.95  # share of the room at the border that the inlay wall's foot may take
+UNTANGLE_SHARE = 0.5  # share of a step's rise that mending a turned-over sliver may move a vertex (solids.untangle)
 MIN_STEP_SCALE = 0.1  # below this share the skeleton is too compressed to print: refuse, saying where
 
 
@@ -339,8 +340,14 @@ def skeleton_part(layout: InlayLayout, params: DecomposeParams) -> Part:
                      [int(layout.vertex_cell[worst])] if layout.vertex_cell[worst] >= 0 else [], (x, y, z),
                      layout.limit[worst])
     n = len(layout.vertices)
-    copies = np.concatenate([layout.vertices + layout.directions * depths[:, [j]]
-                             for j in range(depths.shape[1])])       # copy j of vertex v: j * n + v
+    # copy j of vertex v: j * n + v; below the first step (which keeps the clearance under the
+    # shells as measured) each level's treads, and the bottom, mended where slivers beside an
+    # isoline turned over (the skeleton would cross itself there)
+    shown = [regions[0]] + [regions[j] & ~regions[j - 1] for j in range(1, len(regions))] + [regions[-1]]
+    copies = [layout.vertices + layout.directions * depths[:, [j]] for j in range(depths.shape[1])]
+    for j in range(2, len(copies)):
+        copies[j] = untangle(copies[j], layout.vertices, layout.faces[shown[j]], most=UNTANGLE_SHARE * params.rise)[0]
+    copies = np.concatenate(copies)
     faces = []
     previous = np.zeros(len(layout.faces), dtype=bool)
     for j, region in enumerate(regions):

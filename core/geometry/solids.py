@@ -178,6 +178,68 @@ def offset_directions(vertices: np.ndarray, faces: np.ndarray, smoothing: float 
     return -n, 1.0 / np.clip(cos, 1.0 / MAX_MITER, 1.0)
 
 
+UNTANGLE_ROUNDS = 4  # rounds of untangle (a patch grows by a ring of faces per round) before it gives up
+
+
+def untangle(points: np.ndarray, reference: np.ndarray, faces: np.ndarray, most: float = 0.1
+             ) -> tuple[np.ndarray, int]:
+    """``points`` (n, 3) mm, an offset copy of ``reference`` (n, 3) mm, with every face of ``faces``
+    (k, 3) that turned over (its normal reversed against the reference's) mended. Each connected
+    patch of such faces, seen along its mean normal m, takes one common offset across m (the
+    mean of its corners'), so its outline keeps the reference's; along m each corner takes the
+    patch's mean depth, or its own where deeper (the room under a shell is not given up). A patch
+    grows by the faces that turn over beside it until none does; a patch whose mend would move a
+    corner more than ``most`` mm (a fold wider than a sliver) is left as it was. Per-vertex offsets (mitres,
+    compression, directions aligned to a border) are not affine across a face, so a sliver beside
+    an isoline can turn over although its parent face does not. Returns the points and how many
+    faces are still turned over."""
+    if not len(faces):
+        return points, 0
+    import scipy.sparse as sp
+    from scipy.sparse.csgraph import connected_components
+
+    offset = points - reference
+    r0, r1, r2 = (reference[faces[:, k]] for k in range(3))
+    n0 = np.cross(r1 - r0, r2 - r0)
+
+    def turned(p: np.ndarray) -> np.ndarray:
+        return np.einsum("ij,ij->i", np.cross(p[faces[:, 1]] - p[faces[:, 0]], p[faces[:, 2]] - p[faces[:, 0]]), n0) < 0
+
+    def per_group(groups: np.ndarray, values: np.ndarray) -> np.ndarray:
+        return np.stack([np.bincount(groups, weights=values[:, k]) for k in range(values.shape[1])], axis=1)
+
+    bad = turned(points)
+    patch = np.zeros(len(faces), dtype=bool)
+    out, n = points, len(points)
+    given_up = np.zeros(n, dtype=bool)
+    for _ in range(UNTANGLE_ROUNDS):
+        if not bad.any():
+            break
+        patch |= bad
+        f = faces[patch]
+        graph = sp.coo_matrix((np.ones(2 * len(f)), (f[:, :2].ravel(), f[:, 1:].ravel())), shape=(n, n))
+        label = connected_components(graph, directed=False)[1]
+        corners = np.unique(f)
+        groups = np.unique(label[corners], return_inverse=True)[1].ravel()
+        face_group = groups[np.searchsorted(corners, f[:, 0])]
+        m = _unit(per_group(face_group, n0[patch]))[groups]         # (c, 3) each corner's patch normal
+        depth = np.einsum("ij,ij->i", offset[corners], m)
+        across = offset[corners] - depth[:, None] * m
+        count = np.bincount(groups)
+        level = np.maximum(depth, (np.bincount(groups, weights=depth) / count)[groups])
+        mended = reference[corners] + (per_group(groups, across) / count[:, None])[groups] + level[:, None] * m
+        far = np.zeros(len(count), dtype=bool)
+        np.logical_or.at(far, groups, np.linalg.norm(mended - points[corners], axis=1) > most)
+        keep = ~far[groups]
+        out = points.copy()
+        out[corners[keep]] = mended[keep]
+        bad = turned(out)
+        given_up[corners[~keep]] = True
+        bad &= ~given_up[faces].any(axis=1)
+        patch &= ~given_up[faces].any(axis=1)
+    return out, int(turned(out).sum())
+
+
 def _averaging(nv: int, faces: np.ndarray):
     """(nv, nv) sparse operator: each vertex's value -> the mean over it and its edge neighbours."""
     import scipy.sparse as sp
