@@ -17,6 +17,11 @@ class ParameterError(TesseraError, ValueError):
     """A parameter is out of its allowed range; the message names it and the range."""
 
 
+class GrowthStalled(TesseraError):
+    """Field growth did not reach its equilibrium within the step limit (very uneven triangles,
+    or regions no seed reaches); tessellation starts again from a warm Voronoi state once."""
+
+
 class BackendError(TesseraError):
     """A compute backend was asked for but cannot run here."""
 

@@ -11,8 +11,8 @@ import scipy.sparse as sp
 import trimesh
 
 from conftest import model_path
-from core.errors import TesseraError
-from core.fields import FieldState, GrowthParams, get_backend
+from core.errors import GrowthStalled
+from core.fields import FieldState, GrowthParams, Pins, get_backend, grow_fields
 from core.geometry.distance import closest_points, triangle_distance
 from core.mesh import growth_mesh as gm
 from core.mesh.intake import load_mesh, rescale
@@ -89,10 +89,16 @@ def test_growth_on_a_uniform_mesh_takes_an_icospheres_steps_where_the_mesh_itsel
     assert uni.growth_mesh["kind"] == "uniform" and auto.growth_mesh["kind"] == "uniform"
     np.testing.assert_array_equal(auto.labels, uni.labels)
     # on the UV sphere itself the poles' slivers hold the fronts back: three times the steps the
-    # uniform mesh took do not finish
-    with pytest.raises(TesseraError, match="did not converge"):
-        tessellate(MeshContext(v, f, GrowthParams(max_steps=3 * uni.steps)),
-                   TessellationOptions(cells=20, seed=2, growth_mesh="input", backend="numpy"), backend)
+    # uniform mesh took do not finish; the tessellation then starts again from a warm Voronoi
+    # state, and says so
+    stalled = tessellate(MeshContext(v, f, GrowthParams(max_steps=3 * uni.steps)),
+                         TessellationOptions(cells=20, seed=2, growth_mesh="input", backend="numpy"), backend)
+    assert stalled.growth_mesh["start"] == "voronoi" and "stalled" in stalled.growth_mesh["note_start"]
+    assert stalled.steps < 3 * uni.steps and (stalled.labels >= 0).all()
+    with pytest.raises(GrowthStalled, match="did not converge"):   # growth itself still says it stalled
+        slow = MeshContext(v, f, GrowthParams(max_steps=3 * uni.steps))
+        grow_fields(backend, slow.problem, FieldState.empty(len(slow.vertices), slow.params.slots),
+                    Pins.from_seeds(stalled.seeds))
     # the yardstick: an icosphere with about as many vertices as the growth mesh, as many cells
     n = uni.growth_mesh["vertices"]
     level = int(round(np.log((n - 2) / 10) / np.log(4)))

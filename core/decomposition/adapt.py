@@ -35,7 +35,8 @@ from ..tessellation.tessellate import Tessellation
 MIN_BORDER = 1.2  # mm: the narrowest per-cell border (with a neighbour's, the wall stays >= 1.2 mm; MJF walls >= 0.6)
 NARROWING = 0.7  # share of its width a cell's border keeps per narrowing
 REACHED_SHARE = 0.9  # a border that stopped short narrows to this share of what it reached
-GLOBAL_SHARE = 0.25  # more cells than this share too small for their border, or closed and merged: refused
+GLOBAL_SHARE = 0.6  # more cells than this share too small for their border, or closed and merged: refused
+# (at 0.25, 10 of the 32 corpus runs were refused; at 0.6, 8 of those 10 adapt to a result, more cells closed)
 MAX_ROUNDS = 40  # attempts before giving up
 MERGE_SHARE = 0.2  # merges allowed, as a share of the cells: past it the model is refused (too coarse a result)
 SMALL_CELL = 0.5  # a cell below this share of the mean cell area merges rather than narrowing again

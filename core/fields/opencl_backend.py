@@ -12,7 +12,7 @@ from importlib import resources
 
 import numpy as np
 
-from ..errors import BackendError, TesseraError
+from ..errors import BackendError, GrowthStalled
 from ..opencl import import_cl, pick_device
 from .problem import GrowthProblem
 from .state import FieldState, Pins
@@ -155,7 +155,7 @@ class OpenCLBackend:
         self.queue.finish()
         seconds = time.perf_counter() - t0
         if not converged and fixed_steps is None:
-            raise TesseraError(
+            raise GrowthStalled(
                 f"field growth did not converge in {p.max_steps} steps; the mesh may have regions no "
                 "seed can reach (add seeds there) or very uneven triangles (remesh it)"
             )

@@ -8,7 +8,7 @@ from typing import Callable, Protocol
 
 import numpy as np
 
-from ..errors import TesseraError
+from ..errors import GrowthStalled
 from .problem import GrowthProblem
 from .state import FieldState, Pins
 
@@ -98,7 +98,7 @@ def grow_fields(
                 break
     seconds = time.perf_counter() - t0
     if not converged and not fixed:
-        raise TesseraError(
+        raise GrowthStalled(
             f"field growth did not converge in {p.max_steps} steps; the mesh may have regions no "
             "seed can reach (add seeds there) or very uneven triangles (remesh it)"
         )

@@ -17,7 +17,7 @@ from ..mesh.growth_mesh import (GROWTH_MESHES, IRREGULAR_EDGES, UniformMesh, bou
                                uniform_mesh)
 from . import seeds as seeding
 from . import topology
-from ..errors import ParameterError, TesseraError
+from ..errors import GrowthStalled, ParameterError, TesseraError
 from ..fields import FieldState, GrowthParams, GrowthProblem, Pins, get_backend, grow_fields
 from ..fields.stepping import ProgressFn
 from ..mesh.refine import refine_long_edges
@@ -317,8 +317,23 @@ def tessellate(context: MeshContext, options: TessellationOptions, backend=None,
     seeds = initial_seeds(context, options)
     uniform, uniform_problem, growth_info = choose_growth_mesh(context, options)
 
+    start = options.start
+
     def grow(seed_vertices: np.ndarray) -> tuple[FieldState, int, float]:
-        return grow_from_seeds(context, seed_vertices, backend, progress, uniform, uniform_problem, options.start)
+        nonlocal start
+        try:
+            return grow_from_seeds(context, seed_vertices, backend, progress, uniform, uniform_problem, start)
+        except GrowthStalled as stalled:
+            if start == "voronoi":
+                raise
+            # the fronts from the seeds crawl over the mesh's smallest triangles: start where
+            # they would end (a geodesic Voronoi of the seeds) and let the fields settle from there
+            start = "voronoi"
+            growth_info["start"] = "voronoi"
+            growth_info["note_start"] = (f"started again from a geodesic Voronoi of the seeds: growth from the seeds "
+                                         f"stalled ({stalled})")
+            log.warning("Tessera: %s", growth_info["note_start"])
+            return grow_from_seeds(context, seed_vertices, backend, progress, uniform, uniform_problem, start)
 
     iters = options.lloyd_iters if options.placement == "lloyd" else 0
     state, steps_total, t_total = grow(seeds)
