@@ -364,6 +364,13 @@ def cmd_decompose(args) -> int:
                     "the steps along the rest of their rim (see steps_left_out in report.json)", len(left["cells"]),
                     ", ".join(map(str, left["cells"][:8])) + (", ..." if len(left["cells"]) > 8 else ""),
                     left["area_mm2"])
+    folds = report["skeleton_folds"]
+    if folds:
+        at = folds[0]["where_mm"]
+        log.warning("the skeleton folds over itself at %d faces in %d cell(s), most in cell %d at (%.1f, %.1f, %.1f) mm: "
+                    "the surface bends there more sharply than the steps are deep; a slicer may print it wrongly "
+                    "there (use fewer --steps, a smaller --rise or a larger model; see skeleton_folds in report.json)",
+                    sum(f["faces"] for f in folds), len(folds), folds[0]["cell"], *at)
     if report["floored_cells"]:
         log.warning("%d cell(s) too small for an opening under the shell got a floor: the deepest step closes them "
                     "(see floored_cells in report.json)", len(report["floored_cells"]))

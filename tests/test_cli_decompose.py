@@ -84,14 +84,17 @@ def test_bad_parameters_fail_before_work(tmp_path):
         assert not (tmp_path / "x").exists()
 
 
-def test_a_model_too_curved_for_the_skeleton_is_adapted_or_with_strict_refused_with_the_place(tmp_path):
+def test_a_model_too_curved_for_the_skeleton_is_reported_or_with_strict_refused_with_the_place(tmp_path):
+    """The vase at 30 mm with 3 mm shells: its neck bends more sharply than the steps are deep and
+    they fold over there. Adapting, the parts are made and the folds listed with their place;
+    --strict refuses, saying where."""
     args = ["-q", "decompose", "default", "--size", "30", "--cells", "8", "--shell", "3", "--backend", "numpy"]
     code, _, stderr = run_cli(args + ["--strict", "-o", str(tmp_path / "y")])
     assert code == 2 and re.search(r"(at|in) \(.*\) mm.*(too curved|too sharply)", stderr), stderr
     code, out, stderr = run_cli(args + ["--json", "-o", str(tmp_path / "z")])
     assert code == 0, stderr
     report = json.loads(out)
-    closed = [a for a in report["adaptations"] if a["kind"] == "cell_closed"]
-    assert closed and closed[0]["where_mm"] and re.search("too curved|too sharply", closed[0]["why"])
-    assert len([p for p in report["parts"] if p["kind"] == "shell"]) == 8 - len(closed)
+    folds = report["skeleton_folds"]
+    assert folds and all(len(f["where_mm"]) == 3 and f["faces"] > 0 for f in folds)
+    assert folds[0]["faces"] == max(f["faces"] for f in folds)
     assert all(p["watertight"] for p in report["parts"])

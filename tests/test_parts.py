@@ -115,11 +115,12 @@ def test_bad_parameters_are_refused_before_any_work(tess, monkeypatch):
 
     monkeypatch.setattr(module, "retract", lambda *a, **k: pytest.fail("retraction ran before the check"))
     with pytest.raises(ParameterError, match="too small"):
-        decompose(tess, DecomposeParams(border=30.0), backend("numpy"))
-    # room for the border and an opening, not for ten steps reaching under the shells
+        decompose(tess, DecomposeParams(border=80.0), backend("numpy"))
+    # most cells have room for the border and an opening, not for ten steps reaching under the
+    # shells (a few cells short would be adapted locally)
     from core.decomposition.reversal import border_distance, cell_depth
 
-    border = 2 * (float(cell_depth(tess, border_distance(tess)).min()) - 1.0 - 0.4 - 1.0)
+    border = 2 * (float(np.quantile(cell_depth(tess, border_distance(tess)), 0.8)) - 1.0 - 0.4 - 1.0)
     with pytest.raises(ParameterError, match="fewer --steps"):
         decompose(tess, DecomposeParams(border=border, steps=10), backend("numpy"))
     with pytest.raises(ParameterError, match="unknown cell"):

@@ -178,9 +178,10 @@ def test_shells_thin_where_the_room_is_short_and_strict_refuses(crowded):
 
 
 def test_a_closed_cell_keeps_the_border_widths_finite_for_the_cuts():
-    """The built-in vase at 30 mm with 8 cells and a 3 mm shell: one cell bends too sharply for
-    its shell and is closed; the border widths the cuts are sized from stay those asked for."""
-    from core.decomposition.decompose import decompose
+    """A closed cell (all skeleton, no shell: what local adaptation does where a cell cannot hold
+    its shell) on the built-in vase at 35 mm with 8 cells: the border widths the cuts are sized
+    from stay those asked for."""
+    from core.decomposition.decompose import _decompose_measured
     from core.fabrication.fabricate import FabricateParams, cut_skeleton
     from core.fields import get_backend
     from core.mesh.models import default_model
@@ -188,10 +189,10 @@ def test_a_closed_cell_keeps_the_border_widths_finite_for_the_cuts():
     from core.tessellation.tessellate import MeshContext, TessellationOptions, tessellate
 
     backend = get_backend("numpy")
-    mesh = rescale(from_arrays(*default_model()), 30.0)
+    mesh = rescale(from_arrays(*default_model()), 35.0)
     tess = tessellate(MeshContext(mesh.vertices, mesh.faces), TessellationOptions(cells=8), backend=backend)
-    dec = decompose(tess, DecomposeParams(shell=3.0), backend)
-    assert any(a.kind == "cell_closed" for a in dec.adaptations), "the case needs a closed cell"
+    dec = _decompose_measured(tess, DecomposeParams(shell=3.0), backend, None, lambda f, m: None, [], {3})
+    assert [p.cell for p in dec.shells] == [0, 1, 2, 4, 5, 6, 7], "cell 3 is closed: no shell"
     assert np.all(np.isfinite(dec.retraction.width)) and dec.retraction.width.max() <= dec.params.border + 0.1
     cut = cut_skeleton(dec, FabricateParams())
     assert cut.cuts and not any("inf mm" in str(rec.connector) for rec in cut.cuts)   # arms sized from finite widths

@@ -68,6 +68,7 @@ class Decomposition:
     mesh_report: dict | None = None  # what intake found and repaired (core.mesh.intake.MeshReport.to_dict()), when known
     solids: list[Part] = field(default_factory=list)  # separate pieces too small for a cell, printed whole
     set_aside: list[dict] = field(default_factory=list)  # what core.decomposition.pieces took out of the mesh (solids and dropped)
+    folds: list[dict] = field(default_factory=list)  # where the skeleton's steps fold over ({cell, faces, where_mm}; parts.skeleton_part)
 
     def source_cell(self, cell: int) -> int:
         """The index in the tessellation given to ``decompose`` of this decomposition's ``cell``
@@ -124,6 +125,7 @@ class Decomposition:
             "narrow_steps_mm": {str(c): float(w) for c, w in enumerate(self.inlays if self.inlays is not None else [])
                                 if w < self.params.inlay - 1e-9},
             "floored_cells": [] if self.floored is None else [int(c) for c in np.flatnonzero(self.floored)],
+            "skeleton_folds": self.folds,
             "mesh": self.mesh_report,
             "pieces_set_aside": self.set_aside,
             "adaptations": [a.to_dict() for a in self.adaptations],
@@ -298,7 +300,10 @@ def _decompose_measured(tess: Tessellation, params: DecomposeParams, backend,
         miter = None if below is None else below.miter[:shared]
         lap("layout")
         say(0.6, "building the skeleton")
-        whole = skeleton_part(layout, params)
+        folds: list[dict] = []
+        whole = skeleton_part(layout, params, folds)
+        if folds and thinned is None:   # strict: a fold is refused (adapting, it is reported)
+            _refuse_fold(folds, params)
         walls = wall_gaps(layout, whole.vertices, whole.faces, params.shell)
         gap = min(walls.at_surface, walls.at_depth)
         lap("skeleton")
@@ -322,7 +327,16 @@ def _decompose_measured(tess: Tessellation, params: DecomposeParams, backend,
     return Decomposition(tess, params, retraction, layout, shells, skeleton, offset, gap, timings,
                          below_gap=below.gap if below is not None else float(params.clearance),
                          below_point=below.point if below is not None else None, side_point=side_point,
-                         exact_gap=exact, inlays=inlays, floored=floored)
+                         exact_gap=exact, inlays=inlays, floored=floored, folds=folds)
+
+
+def _refuse_fold(folds: list[dict], params: DecomposeParams) -> None:
+    """Misfit naming the cell where the skeleton's steps fold over most (``parts.skeleton_part``)."""
+    worst = folds[0]
+    x, y, z = worst["where_mm"]
+    raise Misfit(f"the skeleton folds over itself in cell {worst['cell']} at ({x:.1f}, {y:.1f}, {z:.1f}) mm "
+                 f"({worst['faces']} faces): the surface bends too sharply there for {params.depth:g} mm deep steps; "
+                 "use fewer --steps, a smaller --rise or a larger model", "too_curved", [worst["cell"]], (x, y, z))
 
 
 def _exact_gap(shells: list[Part], frame, params: DecomposeParams) -> float:

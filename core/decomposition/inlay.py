@@ -24,6 +24,10 @@ from ..geometry.solids import MAX_MITER, boundary_edges, depth_limit, fold_depth
 from ..tessellation.tessellate import Tessellation
 
 
+MEDIAL_JUMP = 3.0     # an edge is on a cell's medial line where its ends' nearest border points lie
+MEDIAL_SLACK = 0.5    # this many times farther apart than the ends, plus this many mm
+
+
 @dataclass(frozen=True)
 class InlayLayout:
     """The cut surface.
@@ -139,7 +143,10 @@ class InlayLayout:
         taken from the nearest border point (blending back to its own over ``blend`` mm further):
         the walls of the staircase and the shells' sides then run parallel to the skeleton's wall,
         instead of converging where the surface bends; across a crease (directions more than 30
-        to 60 degrees apart) a vertex keeps its own. The mitre follows the new directions."""
+        to 60 degrees apart) a vertex keeps its own, and so does a vertex on the cell's medial
+        line (where the nearest border point jumps from one side to the other), blending over
+        ``blend`` mm from it: the borrowed directions jump there too, and the offsets of the two
+        sides would cross. The mitre follows the new directions."""
         border = self.border_edges()
         if len(border) == 0:
             return self
@@ -147,7 +154,9 @@ class InlayLayout:
         inside = np.flatnonzero(self.distance > 0)
         _, seg, u = near.nearest(self.vertices[inside], self.vertex_cell[inside])
         at_border = (1 - u)[:, None] * self.directions[border[seg, 0]] + u[:, None] * self.directions[border[seg, 1]]
+        foot = (1 - u)[:, None] * self.vertices[border[seg, 0]] + u[:, None] * self.vertices[border[seg, 1]]
         alpha = np.clip(1 - (self.distance[inside] - reach) / max(blend, 1e-9), 0.0, 1.0)
+        alpha *= np.clip(self._from_medial(inside, foot, blend) / max(blend, 1e-9), 0.0, 1.0)
         # across a crease the border's direction is another face's: keep the vertex's own there
         # (fully below 60 degrees apart, blending in between)
         cos = np.einsum("ij,ij->i", at_border, self.directions[inside])
@@ -160,6 +169,27 @@ class InlayLayout:
             np.minimum.at(cos, self.faces[:, k], -np.einsum("ij,ij->i", directions[self.faces[:, k]], self.face_normal))
         miter = 1.0 / np.clip(cos, 1.0 / MAX_MITER, 1.0)
         return dataclasses.replace(self, directions=directions, miter=miter)
+
+    def _from_medial(self, inside: np.ndarray, foot: np.ndarray, limit: float) -> np.ndarray:
+        """(i,) mm along the surface from each vertex of ``inside`` (i,) to the nearest medial edge
+        (its two ends' nearest border points ``foot`` (i, 3) mm lie MEDIAL_JUMP times farther
+        apart than the ends, plus MEDIAL_SLACK mm), up to ``limit`` (inf beyond)."""
+        import scipy.sparse as sp
+        from scipy.sparse.csgraph import dijkstra
+
+        at = np.full(len(self.vertices), -1)
+        at[inside] = np.arange(len(inside))
+        e = np.unique(np.sort(np.concatenate([self.faces[:, [0, 1]], self.faces[:, [1, 2]], self.faces[:, [2, 0]]]),
+                              axis=1), axis=0)
+        e = e[(at[e[:, 0]] >= 0) & (at[e[:, 1]] >= 0)]
+        a, b = at[e[:, 0]], at[e[:, 1]]
+        length = np.linalg.norm(self.vertices[e[:, 0]] - self.vertices[e[:, 1]], axis=1)
+        jump = np.linalg.norm(foot[a] - foot[b], axis=1) > MEDIAL_JUMP * length + MEDIAL_SLACK
+        sources = np.unique(np.concatenate([a[jump], b[jump]]))
+        if len(sources) == 0:
+            return np.full(len(inside), np.inf)
+        graph = sp.coo_matrix((np.maximum(length, 1e-12), (a, b)), shape=(len(inside), len(inside))).tocsr()
+        return dijkstra(graph, directed=False, indices=sources, min_only=True, limit=limit)
 
     def border_edges(self) -> np.ndarray:
         """(k, 2) the skeleton border's edges (the band's boundary), as cut vertices; the

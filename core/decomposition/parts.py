@@ -200,9 +200,11 @@ def shell_parts(layout: InlayLayout, params: DecomposeParams, n_cells: int,
     return parts
 
 
-def skeleton_depths(layout: InlayLayout, params: DecomposeParams) -> tuple[np.ndarray, np.ndarray]:
+def skeleton_depths(layout: InlayLayout, params: DecomposeParams, squeeze: np.ndarray | None = None
+                    ) -> tuple[np.ndarray, np.ndarray]:
     """Each vertex's depth (mm) at each level of the profile, compressed where the surface is too
-    curved or too thin for the skeleton's full depth (``InlayLayout.limit``): (n, j) depths and
+    curved or too thin for the skeleton's full depth (``InlayLayout.limit``), and at most
+    ``squeeze`` (n,) of it where given (where the built skeleton folded): (n, j) depths and
     (n,) the share of the compressible depth each vertex keeps (1: all of it).
 
     In the band (nothing above it) the whole depth compresses; under a shell only the steps below
@@ -220,6 +222,8 @@ def skeleton_depths(layout: InlayLayout, params: DecomposeParams) -> tuple[np.nd
     wall = layout.distance == 0
     pivot[wall] = np.minimum(pivot[wall], WALL_ROOM * layout.limit[wall])
     share = np.clip((layout.limit - pivot) / np.maximum(deepest - pivot, 1e-9), 0.0, 1.0)
+    if squeeze is not None:
+        share = np.minimum(share, squeeze)
     depths = np.where(full > pivot[:, None], pivot[:, None] + (full - pivot[:, None]) * share[:, None], full)
     return depths, share
 
@@ -317,15 +321,47 @@ UNTANGLE_SHARE = 0.5  # share of a step's rise that mending a turned-over sliver
 MIN_STEP_SCALE = 0.1  # below this share the skeleton is too compressed to print: refuse, saying where
 
 
-def skeleton_part(layout: InlayLayout, params: DecomposeParams) -> Part:
+FOLD_PLACES = 8  # the cells with most turned-over faces that a decomposition's report lists
+
+
+def _mended_copies(layout: InlayLayout, params: DecomposeParams, regions: list[np.ndarray],
+                   folds: list[dict] | None) -> tuple[list[np.ndarray], np.ndarray]:
+    """The offset copies of the layout's vertices, one (n, 3) mm per level of the profile, and
+    (n,) the share of the compressible depth each vertex kept. Below the first step (which keeps
+    the clearance under the shells as measured) each level's treads, and the bottom, are mended
+    where slivers beside an isoline turned over (``solids.untangle``). Faces still turned over
+    (the steps fold where the surface bends more sharply than they are deep: the skeleton crosses
+    itself there) are listed in ``folds`` by cell: {cell, faces, where_mm}."""
+    depths, share = skeleton_depths(layout, params)
+    shown = [regions[0]] + [regions[j] & ~regions[j - 1] for j in range(1, len(regions))] + [regions[-1]]
+    copies = [layout.vertices + layout.directions * depths[:, [j]] for j in range(depths.shape[1])]
+    turned, at = [], []
+    for j in range(2, len(copies)):
+        copies[j], left = untangle(copies[j], layout.vertices, layout.faces[shown[j]],
+                                   most=UNTANGLE_SHARE * params.rise)
+        turned.append(np.flatnonzero(shown[j])[left])
+        at.append(copies[j][layout.faces[turned[-1]]].mean(axis=1))
+    if folds is not None and turned and sum(map(len, turned)):
+        faces, where = np.concatenate(turned), np.concatenate(at)
+        cell = np.where(layout.cell >= 0, layout.cell, layout.vertex_cell[layout.faces[:, 0]])[faces]
+        cells, count = np.unique(cell, return_counts=True)
+        for c in cells[np.argsort(-count)][:FOLD_PLACES]:
+            folds.append({"cell": int(c), "faces": int((cell == c).sum()),
+                          "where_mm": [float(x) for x in where[cell == c].mean(axis=0)]})
+    return copies, share
+
+
+def skeleton_part(layout: InlayLayout, params: DecomposeParams, folds: list[dict] | None = None) -> Part:
     """The skeleton as one closed surface, built directly (no booleans): the band's top at the
     outer surface, each step's tread (its footprint less the one above) at the step's depth, a
     riser along each footprint's edge down to the next depth, and the last footprint's bottom.
     Where the surface curves tighter (or the wall is thinner) than the skeleton is deep, the
-    skeleton is compressed (``skeleton_depths``); too little room is refused, saying where."""
-    depths, share = skeleton_depths(layout, params)
+    skeleton is compressed (``skeleton_depths``); too little room is refused, saying where. Where
+    its steps still fold over, the places go into ``folds`` (``_mended_copies``)."""
     levels, _ = params.profile()
     regions = [layout.footprint(level) for level in levels]          # nested footprints, (m,) bool each
+    n = len(layout.vertices)
+    copies, share = _mended_copies(layout, params, regions, folds)   # copy j of vertex v: j * n + v
     used = np.unique(layout.faces[regions[-1]])
     # the border carries the inlay wall down to the first step: it needs room for the wall only
     # (where the steps retreated beside it, its steps thin out to nothing); elsewhere each vertex
@@ -339,14 +375,6 @@ def skeleton_part(layout: InlayLayout, params: DecomposeParams) -> Part:
                      "--steps, a smaller --rise or a larger model", "too_curved",
                      [int(layout.vertex_cell[worst])] if layout.vertex_cell[worst] >= 0 else [], (x, y, z),
                      layout.limit[worst])
-    n = len(layout.vertices)
-    # copy j of vertex v: j * n + v; below the first step (which keeps the clearance under the
-    # shells as measured) each level's treads, and the bottom, mended where slivers beside an
-    # isoline turned over (the skeleton would cross itself there)
-    shown = [regions[0]] + [regions[j] & ~regions[j - 1] for j in range(1, len(regions))] + [regions[-1]]
-    copies = [layout.vertices + layout.directions * depths[:, [j]] for j in range(depths.shape[1])]
-    for j in range(2, len(copies)):
-        copies[j] = untangle(copies[j], layout.vertices, layout.faces[shown[j]], most=UNTANGLE_SHARE * params.rise)[0]
     copies = np.concatenate(copies)
     faces = []
     previous = np.zeros(len(layout.faces), dtype=bool)

@@ -182,7 +182,7 @@ UNTANGLE_ROUNDS = 4  # rounds of untangle (a patch grows by a ring of faces per 
 
 
 def untangle(points: np.ndarray, reference: np.ndarray, faces: np.ndarray, most: float = 0.1
-             ) -> tuple[np.ndarray, int]:
+             ) -> tuple[np.ndarray, np.ndarray]:
     """``points`` (n, 3) mm, an offset copy of ``reference`` (n, 3) mm, with every face of ``faces``
     (k, 3) that turned over (its normal reversed against the reference's) mended. Each connected
     patch of such faces, seen along its mean normal m, takes one common offset across m (the
@@ -191,10 +191,10 @@ def untangle(points: np.ndarray, reference: np.ndarray, faces: np.ndarray, most:
     grows by the faces that turn over beside it until none does; a patch whose mend would move a
     corner more than ``most`` mm (a fold wider than a sliver) is left as it was. Per-vertex offsets (mitres,
     compression, directions aligned to a border) are not affine across a face, so a sliver beside
-    an isoline can turn over although its parent face does not. Returns the points and how many
-    faces are still turned over."""
+    an isoline can turn over although its parent face does not. Returns the points and (k,) bool
+    the faces still turned over (the points as given where mending would turn more)."""
     if not len(faces):
-        return points, 0
+        return points, np.zeros(0, dtype=bool)
     import scipy.sparse as sp
     from scipy.sparse.csgraph import connected_components
 
@@ -237,7 +237,8 @@ def untangle(points: np.ndarray, reference: np.ndarray, faces: np.ndarray, most:
         given_up[corners[~keep]] = True
         bad &= ~given_up[faces].any(axis=1)
         patch &= ~given_up[faces].any(axis=1)
-    return out, int(turned(out).sum())
+    left, first = turned(out), turned(points)
+    return (out, left) if left.sum() <= first.sum() else (points, first)
 
 
 def _averaging(nv: int, faces: np.ndarray):

@@ -509,6 +509,14 @@ def publish(obj, dec, seconds: float) -> None:
         line = summary_line(dec.adaptations, len(dec.source_cells or dec.shells))
         obj.Status += "; " + line.split(";")[0]
         FreeCAD.Console.PrintWarning(f"Tessera: {obj.Label}: {line.replace('report.json', 'its Report')}\n")
+    if dec.folds:   # the skeleton crosses itself there (listed in Report's "skeleton_folds")
+        x, y, z = dec.folds[0]["where_mm"]
+        obj.Status += f"; the skeleton folds over itself in {len(dec.folds)} cell(s)"
+        FreeCAD.Console.PrintWarning(
+            f"Tessera: {obj.Label}: the skeleton folds over itself in {len(dec.folds)} cell(s), most at "
+            f"({x:.1f}, {y:.1f}, {z:.1f}) mm: the surface bends there more sharply than the steps are deep "
+            "(fewer Steps, a smaller Rise or a larger model; see Report)
+")
     gap = float(report["gap_below_mm"])
     if gap < dec.params.clearance - 0.01:
         FreeCAD.Console.PrintWarning(
