@@ -90,6 +90,7 @@ def run_one(command: str, mesh: Path, size: float, cells: int, out: Path, timeou
     if command == "decompose" and parts is not None:
         entry["parts"] = len(parts)
         entry["watertight_parts"] = sum(bool(p["watertight"]) for p in parts)
+        entry["folded_faces"] = sum(f["faces"] for f in dec.get("skeleton_folds", []))
     elif command == "fabricate":
         entry["parts"] = report.get("shells", 0) + report.get("junctions", 0)
     return entry
@@ -111,6 +112,8 @@ def table(rows: list[dict]) -> str:
             elif r["outcome"] == "ok":
                 kinds = ", ".join(f"{k.replace('_', ' ')} {v}" for k, v in sorted(r["adaptations"].items()))
                 closed = f", {r['watertight_parts']}/{r['parts']} parts closed" if "watertight_parts" in r else ""
+                if "folded_faces" in r:
+                    closed += f", {r['folded_faces']} skeleton faces folded"
                 cells.append(f"ok: {r['adapted_cells']}/{r['cells']} cells adapted ({kinds or 'none'}){closed}, "
                              f"gap {r['min_gap_mm']:.2f} mm, {r['seconds']:.0f} s")
             else:
