@@ -515,8 +515,7 @@ def publish(obj, dec, seconds: float) -> None:
         FreeCAD.Console.PrintWarning(
             f"Tessera: {obj.Label}: the skeleton folds over itself in {len(dec.folds)} cell(s), most at "
             f"({x:.1f}, {y:.1f}, {z:.1f}) mm: the surface bends there more sharply than the steps are deep "
-            "(fewer Steps, a smaller Rise or a larger model; see Report)
-")
+            "(fewer Steps, a smaller Rise or a larger model; see Report)\n")
     gap = float(report["gap_below_mm"])
     if gap < dec.params.clearance - 0.01:
         FreeCAD.Console.PrintWarning(
