@@ -128,6 +128,7 @@ def main(argv=None) -> int:
     ap.add_argument("--sizes", type=float, nargs="+", default=[100.0, 150.0, 250.0])
     ap.add_argument("--cells", type=int, nargs="+", default=[20, 60])
     ap.add_argument("--fabricate", action="store_true", help="also fabricate at 150 and 250 mm with 40 cells")
+    ap.add_argument("--fabricate-only", action="store_true", help="only the fabricate runs (no decompose runs)")
     ap.add_argument("--models", nargs="*", help="only these models (names)")
     ap.add_argument("--timeout", type=float, default=900.0)
     ap.add_argument("--json", help="write every run's entry here")
@@ -143,8 +144,9 @@ def main(argv=None) -> int:
         models = {**real_models(), **generated_cases(tmp)}
         if args.models:
             models = {k: v for k, v in models.items() if k in args.models}
-        plan = [("decompose", m, s, c) for m in models for s in args.sizes for c in args.cells]
-        if args.fabricate:
+        plan = [] if args.fabricate_only else [("decompose", m, s, c) for m in models for s in args.sizes
+                                                for c in args.cells]
+        if args.fabricate or args.fabricate_only:
             plan += [("fabricate", m, s, 40) for m in models for s in (150.0, 250.0)]
         rows = []
         for k, (command, name, size, cells) in enumerate(plan):
