@@ -92,7 +92,13 @@ def run_one(command: str, mesh: Path, size: float, cells: int, out: Path, timeou
         entry["watertight_parts"] = sum(bool(p["watertight"]) for p in parts)
         entry["folded_faces"] = sum(f["faces"] for f in dec.get("skeleton_folds", []))
     elif command == "fabricate":
+        import trimesh
+
+        files = sorted((out / "parts").glob("*.stl"))
         entry["parts"] = report.get("shells", 0) + report.get("junctions", 0)
+        entry["part_files"] = len(files)
+        entry["watertight_parts"] = sum(bool(m.is_watertight and m.is_winding_consistent and m.volume > 0)
+                                        for m in (trimesh.load(f, force="mesh") for f in files))
     return entry
 
 
@@ -111,7 +117,8 @@ def table(rows: list[dict]) -> str:
                 cells.append("")
             elif r["outcome"] == "ok":
                 kinds = ", ".join(f"{k.replace('_', ' ')} {v}" for k, v in sorted(r["adaptations"].items()))
-                closed = f", {r['watertight_parts']}/{r['parts']} parts closed" if "watertight_parts" in r else ""
+                closed = f", {r['watertight_parts']}/{r.get('part_files', r['parts'])} parts closed" \
+                    if "watertight_parts" in r else ""
                 if "folded_faces" in r:
                     closed += f", {r['folded_faces']} skeleton faces folded"
                 cells.append(f"ok: {r['adapted_cells']}/{r['cells']} cells adapted ({kinds or 'none'}){closed}, "
