@@ -18,6 +18,7 @@ from typing import Callable, Sequence
 import numpy as np
 
 from ..errors import TesseraError
+from ..mesh.operators import edges_unique
 from ..geometry.isolines import SegmentDistance, level_segment_ends, rows_of_edges, split_by_level
 from .reversal import Retraction
 from ..geometry.solids import MAX_MITER, boundary_edges, depth_limit, fold_depth, offset_directions, true_depth_scale
@@ -179,8 +180,7 @@ class InlayLayout:
 
         at = np.full(len(self.vertices), -1)
         at[inside] = np.arange(len(inside))
-        e = np.unique(np.sort(np.concatenate([self.faces[:, [0, 1]], self.faces[:, [1, 2]], self.faces[:, [2, 0]]]),
-                              axis=1), axis=0)
+        e = edges_unique(self.faces)
         e = e[(at[e[:, 0]] >= 0) & (at[e[:, 1]] >= 0)]
         a, b = at[e[:, 0]], at[e[:, 1]]
         length = np.linalg.norm(self.vertices[e[:, 0]] - self.vertices[e[:, 1]], axis=1)

@@ -18,13 +18,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.sparse as sp
-from scipy.sparse.csgraph import connected_components
 
 from ..errors import Misfit, ParameterError
 from .inlay import InlayLayout
 from ..geometry.part import Part, stl_manifold, stl_safe
-from ..geometry.solids import boundary_edges, slab_between, untangle
+from ..geometry.solids import boundary_edges, face_components, slab_between, untangle
 
 
 @dataclass(frozen=True)
@@ -164,7 +162,7 @@ def shell_parts(layout: InlayLayout, params: DecomposeParams, n_cells: int,
     rows = np.flatnonzero(layout.beyond[:, 0])
     faces = layout.faces[rows]
     cells = layout.cell[rows]
-    piece = _face_components(faces, len(layout.vertices))
+    piece = face_components(faces, len(layout.vertices))
     owner: dict[int, int] = {}
     for k in range(int(piece.max()) + 1 if len(piece) else 0):
         cell = int(np.bincount(cells[piece == k]).argmax())
@@ -298,22 +296,13 @@ def step_retreat(layout: InlayLayout, params: DecomposeParams, fails: np.ndarray
             edges = boundary_edges(layout.faces[region])
             pinched = np.bincount(edges.ravel(), minlength=len(layout.vertices)) > 2
             more |= region & ~band & pinched[layout.faces].any(axis=1)
-            piece = _face_components(layout.faces[region], len(layout.vertices))
+            piece = face_components(layout.faces[region], len(layout.vertices))
             held = np.unique(piece[band[region]])
             more[np.flatnonzero(region)[~np.isin(piece, held)]] = True
         if not more.any():
             break
         retreat |= more
     return retreat
-
-
-def _face_components(faces: np.ndarray, n_vertices: int) -> np.ndarray:
-    """(m,) the connected piece of each face (faces sharing a vertex are connected), numbered 0, 1, ..."""
-    if not len(faces):
-        return np.zeros(0, dtype=np.int64)
-    graph = sp.coo_matrix((np.ones(2 * len(faces)), (faces[:, :2].ravel(), faces[:, 1:].ravel())),
-                          shape=(n_vertices, n_vertices))   # two edges join a face's three corners
-    return np.unique(connected_components(graph, directed=False)[1][faces[:, 0]], return_inverse=True)[1].ravel()
 
 
 WALL_ROOM = 0.95  # share of the room at the border that the inlay wall's foot may take

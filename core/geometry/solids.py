@@ -178,6 +178,18 @@ def offset_directions(vertices: np.ndarray, faces: np.ndarray, smoothing: float 
     return -n, 1.0 / np.clip(cos, 1.0 / MAX_MITER, 1.0)
 
 
+def face_components(faces: np.ndarray, n_vertices: int) -> np.ndarray:
+    """(m,) the connected piece of each face (faces sharing a vertex are connected), numbered 0, 1, ..."""
+    import scipy.sparse as sp
+    from scipy.sparse.csgraph import connected_components
+
+    if not len(faces):
+        return np.zeros(0, dtype=np.int64)
+    graph = sp.coo_matrix((np.ones(2 * len(faces)), (faces[:, :2].ravel(), faces[:, 1:].ravel())),
+                          shape=(n_vertices, n_vertices))   # two edges join a face's three corners
+    return np.unique(connected_components(graph, directed=False)[1][faces[:, 0]], return_inverse=True)[1].ravel()
+
+
 UNTANGLE_ROUNDS = 4  # rounds of untangle (a patch grows by a ring of faces per round) before it gives up
 
 
@@ -195,9 +207,6 @@ def untangle(points: np.ndarray, reference: np.ndarray, faces: np.ndarray, most:
     the faces still turned over (the points as given where mending would turn more)."""
     if not len(faces):
         return points, np.zeros(0, dtype=bool)
-    import scipy.sparse as sp
-    from scipy.sparse.csgraph import connected_components
-
     offset = points - reference
     r0, r1, r2 = (reference[faces[:, k]] for k in range(3))
     n0 = np.cross(r1 - r0, r2 - r0)
@@ -217,11 +226,9 @@ def untangle(points: np.ndarray, reference: np.ndarray, faces: np.ndarray, most:
             break
         patch |= bad
         f = faces[patch]
-        graph = sp.coo_matrix((np.ones(2 * len(f)), (f[:, :2].ravel(), f[:, 1:].ravel())), shape=(n, n))
-        label = connected_components(graph, directed=False)[1]
-        corners = np.unique(f)
-        groups = np.unique(label[corners], return_inverse=True)[1].ravel()
-        face_group = groups[np.searchsorted(corners, f[:, 0])]
+        face_group = face_components(f, n)
+        corners, first = np.unique(f.ravel(), return_index=True)
+        groups = np.repeat(face_group, 3)[first]                     # each corner's patch
         m = _unit(per_group(face_group, n0[patch]))[groups]         # (c, 3) each corner's patch normal
         depth = np.einsum("ij,ij->i", offset[corners], m)
         across = offset[corners] - depth[:, None] * m

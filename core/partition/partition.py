@@ -233,16 +233,7 @@ def partition(vertices: np.ndarray, faces: np.ndarray, params: PartitionParams |
     times["check"] = time.perf_counter() - t
 
     t = time.perf_counter()
-    loose: list = []
-    if params.connector != "none" and cuts:
-        from .connect import add_connectors
-
-        loose = add_connectors(parts, cuts, params.connector, say)
-        for p in parts:
-            p.support_area = float(overhang_areas(p.vertices, p.faces, p.direction[None], params.overhang)[0])
-            p.area = float(face_areas(p.vertices, p.faces).sum())
-    for p in parts:
-        p.placement = place(p.vertices, p.direction, params.build_volume)
+    loose = connect_and_place(parts, cuts, params, say)
     times["connectors_placement"] = time.perf_counter() - t
     times["total"] = sum(times.values())
     return Partition(parts, cuts, skel, dec, params, model_volume, model_area, single_dir, single_area,
@@ -253,6 +244,23 @@ def _measure(piece: Piece, direction: np.ndarray, overhang: float) -> tuple[floa
     v, f = piece.mesh()
     a = float(overhang_areas(v, f, direction[None], overhang)[0])
     return a, float(face_areas(v, f).sum()), v, f
+
+
+def connect_and_place(parts: list[PartResult], cuts: list, params: PartitionParams, say) -> list:
+    """The connectors of ``params.connector`` across the cuts (each part's support and area
+    measured again on its new mesh), then every part placed in the build volume. Returns the
+    loose connector pieces."""
+    loose: list = []
+    if params.connector != "none" and cuts:
+        from .connect import add_connectors
+
+        loose = add_connectors(parts, cuts, params.connector, say)
+        for p in parts:
+            p.support_area = float(overhang_areas(p.vertices, p.faces, p.direction[None], params.overhang)[0])
+            p.area = float(face_areas(p.vertices, p.faces).sum())
+    for p in parts:
+        p.placement = place(p.vertices, p.direction, params.build_volume)
+    return loose
 
 
 def _finish(work: Workshop, base_of: dict, cuts: list[Cut], vsub: np.ndarray, dec: Decomposition,

@@ -28,9 +28,8 @@ from .connect import _edge_distance, _inside, face_section
 from .cuts import Cut
 from .overhang import best_direction, overhang_areas, sphere_directions
 from .params import PartitionParams
-from .partition import REORIENT_DIRECTIONS, PartResult
+from .partition import REORIENT_DIRECTIONS, PartResult, connect_and_place
 from .pieces import Workshop, close_holes, seam_length, section_after_cut, split
-from .placement import place
 
 #: The point a plane is tested at lies this share of the model's diagonal on the normal's side.
 SIDE = 1e-5
@@ -142,18 +141,10 @@ def recut(vertices: np.ndarray, faces: np.ndarray, planes: list[RecutPlane], par
         if a > params.tolerance * float(face_areas(v, f).sum()):     # as partition() re-orients
             d2, a2 = best_direction(v, f, params.overhang, candidates=np.vstack([d, dirs]))
             if a2 < a:
-                d, note = d2, f"re-oriented: support {a:.1f} -> {a2:.1f} mm^2"
-        parts.append(PartResult(renum[pid], v, f, d, 0.0, float(face_areas(v, f).sum()), piece.volume, -1,
+                d, a, note = d2, a2, f"re-oriented: support {a:.1f} -> {a2:.1f} mm^2"
+        parts.append(PartResult(renum[pid], v, f, d, a, float(face_areas(v, f).sum()), piece.volume, -1,
                                 None, note, seam_length(piece, work.surface_id)))
-    loose: list = []
-    if params.connector != "none" and cuts:
-        from .connect import add_connectors
-
-        loose = add_connectors(parts, cuts, params.connector, say)
-    for part in parts:
-        part.support_area = float(overhang_areas(part.vertices, part.faces, part.direction[None], params.overhang)[0])
-        part.area = float(face_areas(part.vertices, part.faces).sum())
-        part.placement = place(part.vertices, part.direction, params.build_volume)
+    loose = connect_and_place(parts, cuts, params, say)
     notes = [f"cut again along {len(planes)} plane{'s' * (len(planes) != 1)}: {len(parts)} parts"]
     return Recut(parts, cuts, model_volume, holes, loose, notes)
 
